@@ -1,0 +1,219 @@
+"""Force kernels: the pair pass over the half list and the per-particle gather with walls.
+
+Step order inside a step (dem/simulation.py): kick_drift -> pair_forces -> gather_walls_kick.
+pair_forces writes each contact's result into its own list slot; gather_walls_kick then sums,
+per particle, its own slots, the slots where it is the partner (with Newton's third law), its
+wall contacts and gravity, applies the EDEM rolling limiter, and finishes the velocity-Verlet
+kick. No thread writes another particle's data.
+"""
+from __future__ import annotations
+
+import math
+
+from numba import njit, prange
+
+from dem.kernels.laws import ROLL_EDEM, contact_law
+
+WALL_PLANE, WALL_CYLINDER = 0, 1
+# wall geometry row: plane    -> point (0:3), unit normal (3:6)
+#                    cylinder -> base centre (0:3), unit axis (3:6), radius (6), length (7)
+
+
+@njit(cache=True, parallel=True)
+def pair_forces(x, v, w, f, t, radius, mass, moment, material, nb_start, nb_j, hist,
+                table, rolling, dt, out_f, out_ti, out_tj, out_c, touching):
+    n = x.shape[0]
+    for i in prange(n):
+        for k in range(nb_start[i], nb_start[i + 1]):
+            j = nb_j[k]
+            rx = x[i, 0] - x[j, 0]
+            ry = x[i, 1] - x[j, 1]
+            rz = x[i, 2] - x[j, 2]
+            d2 = rx * rx + ry * ry + rz * rz
+            rsum = radius[i] + radius[j]
+            if d2 >= rsum * rsum or d2 == 0.0:
+                touching[k] = 0
+                for c in range(6):
+                    hist[k, c] = 0.0
+                continue
+            touching[k] = 1
+            d = math.sqrt(d2)
+            nx, ny, nz = rx / d, ry / d, rz / d
+            delta = rsum - d
+            a_i = radius[i] - 0.5 * delta
+            a_j = radius[j] - 0.5 * delta
+            r_star = radius[i] * radius[j] / rsum
+            m_star = mass[i] * mass[j] / (mass[i] + mass[j])
+            # velocities predicted to the positions' time (v is half a step behind x)
+            hi, hj = 0.5 * dt / mass[i], 0.5 * dt / mass[j]
+            hri, hrj = 0.5 * dt / moment[i], 0.5 * dt / moment[j]
+            wix, wiy, wiz = w[i, 0] + hri * t[i, 0], w[i, 1] + hri * t[i, 1], w[i, 2] + hri * t[i, 2]
+            wjx, wjy, wjz = w[j, 0] + hrj * t[j, 0], w[j, 1] + hrj * t[j, 1], w[j, 2] + hrj * t[j, 2]
+            # contact-point velocity of i relative to j: v_i - v_j - (a_i w_i + a_j w_j) x n
+            sx = a_i * wix + a_j * wjx
+            sy = a_i * wiy + a_j * wjy
+            sz = a_i * wiz + a_j * wjz
+            vx = v[i, 0] + hi * f[i, 0] - v[j, 0] - hj * f[j, 0] - (sy * nz - sz * ny)
+            vy = v[i, 1] + hi * f[i, 1] - v[j, 1] - hj * f[j, 1] - (sz * nx - sx * nz)
+            vz = v[i, 2] + hi * f[i, 2] - v[j, 2] - hj * f[j, 2] - (sx * ny - sy * nx)
+            inv_ir_i = 1.0 / (moment[i] + mass[i] * a_i * a_i)
+            inv_ir_j = 1.0 / (moment[j] + mass[j] * a_j * a_j)
+            fx, fy, fz, tix, tiy, tiz, tjx, tjy, tjz, ci, cj = contact_law(
+                nx, ny, nz, delta, a_i, a_j, r_star, m_star, vx, vy, vz,
+                wix, wiy, wiz, wjx, wjy, wjz,
+                inv_ir_i, inv_ir_j, hist, k, table, material[i], material[j], rolling, dt)
+            out_f[k, 0] = fx
+            out_f[k, 1] = fy
+            out_f[k, 2] = fz
+            out_ti[k, 0] = tix
+            out_ti[k, 1] = tiy
+            out_ti[k, 2] = tiz
+            out_tj[k, 0] = tjx
+            out_tj[k, 1] = tjy
+            out_tj[k, 2] = tjz
+            out_c[k, 0] = ci
+            out_c[k, 1] = cj
+
+
+@njit(cache=True, inline="always")
+def _wall_contact(i, wk, x, radius, wall_kind, wall_geom):
+    """(overlap, normal from wall to particle); overlap <= 0 means no contact."""
+    g = wall_geom[wk]
+    if wall_kind[wk] == WALL_PLANE:
+        s = (x[i, 0] - g[0]) * g[3] + (x[i, 1] - g[1]) * g[4] + (x[i, 2] - g[2]) * g[5]
+        if s <= 0.0:  # behind the plane: not a contact (the plane is one-sided)
+            return -1.0, 0.0, 0.0, 0.0
+        return radius[i] - s, g[3], g[4], g[5]
+    # thin-walled finite cylinder: closest point of the shell r = R, 0 <= t <= L
+    px, py, pz = x[i, 0] - g[0], x[i, 1] - g[1], x[i, 2] - g[2]
+    t = px * g[3] + py * g[4] + pz * g[5]
+    qx, qy, qz = px - t * g[3], py - t * g[4], pz - t * g[5]
+    r = math.sqrt(qx * qx + qy * qy + qz * qz)
+    if r == 0.0:
+        return -1.0, 0.0, 0.0, 0.0
+    tc = min(max(t, 0.0), g[7])
+    dr = r - g[6]
+    dt_ = t - tc
+    ex = dr * qx / r + dt_ * g[3]
+    ey = dr * qy / r + dt_ * g[4]
+    ez = dr * qz / r + dt_ * g[5]
+    dist = math.sqrt(ex * ex + ey * ey + ez * ez)
+    if dist == 0.0:
+        return -1.0, 0.0, 0.0, 0.0
+    return radius[i] - dist, ex / dist, ey / dist, ez / dist
+
+
+@njit(cache=True, parallel=True)
+def gather_walls_kick(x, v, w, f, t, radius, mass, moment, material, locked,
+                      nb_start, rev_start, rev_k, out_f, out_ti, out_tj, out_c, touching,
+                      wall_kind, wall_geom, wall_vel, wall_mat, wall_hist,
+                      table, rolling, dt, gravity):
+    n = x.shape[0]
+    nw = wall_kind.shape[0]
+    for i in prange(n):
+        fx = mass[i] * gravity[0]
+        fy = mass[i] * gravity[1]
+        fz = mass[i] * gravity[2]
+        tx = ty = tz = 0.0
+        c_roll = 0.0
+        for k in range(nb_start[i], nb_start[i + 1]):
+            if touching[k]:
+                fx += out_f[k, 0]
+                fy += out_f[k, 1]
+                fz += out_f[k, 2]
+                tx += out_ti[k, 0]
+                ty += out_ti[k, 1]
+                tz += out_ti[k, 2]
+                c_roll += out_c[k, 0]
+        for r in range(rev_start[i], rev_start[i + 1]):
+            k = rev_k[r]
+            if touching[k]:
+                fx -= out_f[k, 0]
+                fy -= out_f[k, 1]
+                fz -= out_f[k, 2]
+                tx += out_tj[k, 0]
+                ty += out_tj[k, 1]
+                tz += out_tj[k, 2]
+                c_roll += out_c[k, 1]
+        # velocities predicted to the positions' time, from last step's force (f, t not yet overwritten)
+        hv = 0.5 * dt / mass[i]
+        hw = 0.5 * dt / moment[i]
+        pvx, pvy, pvz = v[i, 0] + hv * f[i, 0], v[i, 1] + hv * f[i, 1], v[i, 2] + hv * f[i, 2]
+        pwx, pwy, pwz = w[i, 0] + hw * t[i, 0], w[i, 1] + hw * t[i, 1], w[i, 2] + hw * t[i, 2]
+        for wk in range(nw):
+            delta, nx, ny, nz = _wall_contact(i, wk, x, radius, wall_kind, wall_geom)
+            hk = i * nw + wk
+            if delta <= 0.0:
+                for c in range(6):
+                    wall_hist[hk, c] = 0.0
+                continue
+            a_i = radius[i] - delta
+            vx = pvx - wall_vel[wk, 0] - a_i * (pwy * nz - pwz * ny)
+            vy = pvy - wall_vel[wk, 1] - a_i * (pwz * nx - pwx * nz)
+            vz = pvz - wall_vel[wk, 2] - a_i * (pwx * ny - pwy * nx)
+            inv_ir_i = 1.0 / (moment[i] + mass[i] * a_i * a_i)
+            wfx, wfy, wfz, tix, tiy, tiz, _tjx, _tjy, _tjz, ci, _cj = contact_law(
+                nx, ny, nz, delta, a_i, 0.0, radius[i], mass[i], vx, vy, vz,
+                pwx, pwy, pwz, 0.0, 0.0, 0.0,
+                inv_ir_i, 0.0, wall_hist, hk, table, material[i], wall_mat[wk], rolling, dt)
+            fx += wfx
+            fy += wfy
+            fz += wfz
+            tx += tix
+            ty += tiy
+            tz += tiz
+            c_roll += ci
+        if rolling == ROLL_EDEM and c_roll > 0.0:
+            wm = math.sqrt(w[i, 0] ** 2 + w[i, 1] ** 2 + w[i, 2] ** 2)
+            if wm > 0.0:
+                # never more than stops the spin in one step (else it flips every step)
+                c = min(c_roll, moment[i] * wm / dt)
+                tx -= c * w[i, 0] / wm
+                ty -= c * w[i, 1] / wm
+                tz -= c * w[i, 2] / wm
+        f[i, 0] = fx
+        f[i, 1] = fy
+        f[i, 2] = fz
+        t[i, 0] = tx
+        t[i, 1] = ty
+        t[i, 2] = tz
+        h = 0.5 * dt / mass[i]
+        v[i, 0] += h * fx
+        v[i, 1] += h * fy
+        v[i, 2] += h * fz
+        if locked[i]:
+            w[i, 0] = w[i, 1] = w[i, 2] = 0.0
+        else:
+            hr = 0.5 * dt / moment[i]
+            w[i, 0] += hr * tx
+            w[i, 1] += hr * ty
+            w[i, 2] += hr * tz
+
+
+@njit(cache=True, parallel=True)
+def kick_drift(x, v, w, f, t, mass, moment, locked, x_ref, dt, half_skin):
+    """First half kick and drift; returns how many particles moved > skin/2 since the list."""
+    n = x.shape[0]
+    moved = 0
+    lim2 = half_skin * half_skin
+    for i in prange(n):
+        h = 0.5 * dt / mass[i]
+        v[i, 0] += h * f[i, 0]
+        v[i, 1] += h * f[i, 1]
+        v[i, 2] += h * f[i, 2]
+        if locked[i]:
+            w[i, 0] = w[i, 1] = w[i, 2] = 0.0
+        else:
+            hr = 0.5 * dt / moment[i]
+            w[i, 0] += hr * t[i, 0]
+            w[i, 1] += hr * t[i, 1]
+            w[i, 2] += hr * t[i, 2]
+        x[i, 0] += dt * v[i, 0]
+        x[i, 1] += dt * v[i, 1]
+        x[i, 2] += dt * v[i, 2]
+        dx = x[i, 0] - x_ref[i, 0]
+        dy = x[i, 1] - x_ref[i, 1]
+        dz = x[i, 2] - x_ref[i, 2]
+        if dx * dx + dy * dy + dz * dz > lim2:
+            moved += 1
+    return moved

@@ -1,0 +1,144 @@
+"""Pair laws of one contact, as numba functions of scalars (formulas in dem/contact.py).
+
+`contact_law` composes the slots in the documented order: normal -> cohesion -> tangential ->
+rolling. The normal n points from partner j to particle i; (vx, vy, vz) is the velocity of
+i's contact point relative to j's. History per contact: hist[k, 0:3] the tangential spring
+(m), hist[k, 3:6] the EPSD rolling spring moment (N m).
+
+Returned: force on i (3), torque on i (3), torque on j (3), and the magnitudes c_i, c_j of
+EDEM-model rolling torques, which the gather applies against each particle's own spin.
+"""
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+from dem.contact import P_BETA, P_ESTAR, P_ETA_R, P_GSTAR, P_MU_R, P_MU_S
+
+ROLL_OFF, ROLL_EDEM, ROLL_RELATIVE, ROLL_EPSD = 0, 1, 2, 3
+_SQRT_5_6 = math.sqrt(5.0 / 6.0)
+
+
+@njit(cache=True, inline="always")
+def _project_keep_length(hx, hy, hz, nx, ny, nz):
+    """Rotate a history vector into the plane normal to n, keeping its length."""
+    old2 = hx * hx + hy * hy + hz * hz
+    if old2 == 0.0:
+        return 0.0, 0.0, 0.0
+    dot = hx * nx + hy * ny + hz * nz
+    px, py, pz = hx - dot * nx, hy - dot * ny, hz - dot * nz
+    new2 = px * px + py * py + pz * pz
+    if new2 == 0.0:
+        return 0.0, 0.0, 0.0
+    s = math.sqrt(old2 / new2)
+    return px * s, py * s, pz * s
+
+
+@njit(cache=True, inline="always")
+def contact_law(nx, ny, nz, delta, a_i, a_j, r_star, m_star,
+                vx, vy, vz, wix, wiy, wiz, wjx, wjy, wjz,
+                inv_ir_i, inv_ir_j, hist, k, table, mi, mj, rolling, dt):
+    e_star = table[mi, mj, P_ESTAR]
+    g_star = table[mi, mj, P_GSTAR]
+    beta = table[mi, mj, P_BETA]
+
+    # --- normal: Hertz + EDEM viscous damping (no clipping: the contact ends at zero overlap)
+    sqrt_rd = math.sqrt(r_star * delta)
+    fn_el = (4.0 / 3.0) * e_star * sqrt_rd * delta
+    s_n = 2.0 * e_star * sqrt_rd
+    vn = vx * nx + vy * ny + vz * nz
+    gamma_n = -2.0 * _SQRT_5_6 * beta * math.sqrt(s_n * m_star)
+    fn = fn_el - gamma_n * vn
+
+    # --- cohesion: off (slot kept; a cohesive part would add to fn here)
+
+    # --- tangential: Mindlin spring with history, damping, Coulomb cap
+    vtx, vty, vtz = vx - vn * nx, vy - vn * ny, vz - vn * nz
+    hx, hy, hz = _project_keep_length(hist[k, 0], hist[k, 1], hist[k, 2], nx, ny, nz)
+    hx += vtx * dt
+    hy += vty * dt
+    hz += vtz * dt
+    s_t = 8.0 * g_star * sqrt_rd
+    gamma_t = -2.0 * _SQRT_5_6 * beta * math.sqrt(s_t * m_star)
+    ftx = -s_t * hx - gamma_t * vtx
+    fty = -s_t * hy - gamma_t * vty
+    ftz = -s_t * hz - gamma_t * vtz
+    fn_pos = fn if fn > 0.0 else 0.0
+    cap = table[mi, mj, P_MU_S] * fn_pos
+    ft2 = ftx * ftx + fty * fty + ftz * ftz
+    if ft2 > cap * cap:
+        scale = cap / math.sqrt(ft2)
+        ftx *= scale
+        fty *= scale
+        ftz *= scale
+        if s_t > 0.0:  # the spring holds what the capped force implies (sliding)
+            hx = -(ftx + gamma_t * vtx) / s_t
+            hy = -(fty + gamma_t * vty) / s_t
+            hz = -(ftz + gamma_t * vtz) / s_t
+    hist[k, 0] = hx
+    hist[k, 1] = hy
+    hist[k, 2] = hz
+
+    fx = fn * nx + ftx
+    fy = fn * ny + fty
+    fz = fn * nz + ftz
+    # torques of the tangential force: contact point at -a_i n from i, +a_j n from j
+    cx = ny * ftz - nz * fty
+    cy = nz * ftx - nx * ftz
+    cz = nx * fty - ny * ftx
+    tix, tiy, tiz = -a_i * cx, -a_i * cy, -a_i * cz
+    tjx, tjy, tjz = -a_j * cx, -a_j * cy, -a_j * cz
+
+    # --- rolling
+    c_i = 0.0
+    c_j = 0.0
+    mu_r = table[mi, mj, P_MU_R]
+    if rolling == ROLL_EDEM:
+        c_i = mu_r * fn_pos * a_i
+        c_j = mu_r * fn_pos * a_j
+    elif rolling == ROLL_RELATIVE or rolling == ROLL_EPSD:
+        rx, ry, rz = wix - wjx, wiy - wjy, wiz - wjz
+        rn = rx * nx + ry * ny + rz * nz
+        rx -= rn * nx
+        ry -= rn * ny
+        rz -= rn * nz
+        if rolling == ROLL_RELATIVE:
+            wr = math.sqrt(rx * rx + ry * ry + rz * rz)
+            if wr > 0.0:
+                m = mu_r * fn_el * r_star / wr
+                tix -= m * rx
+                tiy -= m * ry
+                tiz -= m * rz
+                tjx += m * rx
+                tjy += m * ry
+                tjz += m * rz
+        else:
+            k_r = 2.25 * s_n * mu_r * mu_r * r_star * r_star
+            mx, my, mz = _project_keep_length(hist[k, 3], hist[k, 4], hist[k, 5], nx, ny, nz)
+            mx -= k_r * rx * dt
+            my -= k_r * ry * dt
+            mz -= k_r * rz * dt
+            m_max = mu_r * r_star * fn_el
+            m2 = mx * mx + my * my + mz * mz
+            dx = dy = dz = 0.0
+            if m2 > m_max * m_max:  # fully mobilised: plastic, no damping
+                s = m_max / math.sqrt(m2)
+                mx *= s
+                my *= s
+                mz *= s
+            else:
+                inv_ir = inv_ir_i + inv_ir_j
+                if inv_ir > 0.0 and k_r > 0.0:
+                    c_r = 2.0 * table[mi, mj, P_ETA_R] * math.sqrt(k_r / inv_ir)
+                    dx, dy, dz = -c_r * rx, -c_r * ry, -c_r * rz
+            hist[k, 3] = mx
+            hist[k, 4] = my
+            hist[k, 5] = mz
+            tix += mx + dx
+            tiy += my + dy
+            tiz += mz + dz
+            tjx -= mx + dx
+            tjy -= my + dy
+            tjz -= mz + dz
+    return fx, fy, fz, tix, tiy, tiz, tjx, tjy, tjz, c_i, c_j

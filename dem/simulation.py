@@ -1,0 +1,273 @@
+"""The Simulation: owns state, contact model, walls, neighbour list and timestep.
+
+One step, always in this order:
+  1. kick_drift       v += dt/2 a, w += dt/2 alpha, x += dt v   (velocity Verlet, first half)
+  2. walls advance    moving walls translate by their velocity times dt
+  3. rebuild?         when a particle moved more than skin/2 since the last list: sort by cell,
+                      rebuild the half list, match history by particle id
+  4. pair_forces      every listed pair's contact (history updated in place)
+  5. gather_walls_kick  per particle: sum pair results, walls, gravity; second half kick
+  6. observers        read-only callbacks `(step, state)` every `every` steps
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numba
+import numpy as np
+
+from dem.contact import ContactModel, build_pair_table
+from dem.kernels.forces import gather_walls_kick, kick_drift, pair_forces
+from dem.kernels.neighbors import build_half_list, build_reverse, cell_grid, match_history, sort_by_cell
+from dem.materials import MaterialSet
+from dem.state import State
+from dem.timestep import check_timestep, critical_rayleigh_time
+from dem.walls import WallSet
+
+HIST_WIDTH = 6
+
+
+class SimulationDiverged(RuntimeError):
+    """The run produced NaN or runaway speeds; `last_good_state` holds the last checked state."""
+
+    def __init__(self, message: str, last_good_state: State, last_good_step: int):
+        super().__init__(message)
+        self.last_good_state = last_good_state
+        self.last_good_step = last_good_step
+
+
+@dataclass
+class _Observer:
+    callback: Callable[[int, State], None]
+    every: int
+
+
+@dataclass
+class NeighbourList:
+    start: np.ndarray
+    partner: np.ndarray
+    rev_start: np.ndarray
+    rev_k: np.ndarray
+    hist: np.ndarray
+    builds: int = 0
+    out_f: np.ndarray = field(default=None)
+    out_ti: np.ndarray = field(default=None)
+    out_tj: np.ndarray = field(default=None)
+    out_c: np.ndarray = field(default=None)
+    touching: np.ndarray = field(default=None)
+
+
+class Simulation:
+    def __init__(self, state: State, materials: MaterialSet, model: ContactModel = ContactModel(),
+                 walls=(), gravity=(0.0, 0.0, -9.81), dt: float | None = None,
+                 dt_fraction: float = 0.2, skin: float | None = None,
+                 max_speed_m_s: float = 50.0, divergence_check_every: int = 200):
+        if state.n == 0:
+            raise ValueError("the simulation needs at least one particle")
+        materials.validate()
+        self.materials = materials
+        self.model = model
+        self.state = state
+        self.walls = WallSet(walls, materials.index)
+        self.gravity = np.asarray(gravity, dtype=np.float64)
+        self.table = build_pair_table(materials, model)
+        self._check_pairs()
+        self.t_rayleigh = critical_rayleigh_time(state.radius, state.material, materials.materials)
+        if dt is None:
+            if not (0 < dt_fraction <= 1):
+                raise ValueError(f"dt_fraction {dt_fraction} must lie in (0, 1]")
+            dt = dt_fraction * self.t_rayleigh
+        check_timestep(dt, self.t_rayleigh)
+        self.dt = float(dt)
+        self.skin = float(skin) if skin is not None else 0.3 * 2.0 * float(state.radius.min())
+        if self.skin <= 0:
+            raise ValueError(f"neighbour skin {self.skin} m must be > 0")
+        self.max_speed_m_s = float(max_speed_m_s)
+        self.divergence_check_every = int(divergence_check_every)
+        self.step_count = 0
+        self.time = 0.0
+        self.wall_hist = np.zeros((state.n * max(len(self.walls), 1), HIST_WIDTH))
+        self._observers: list[_Observer] = []
+        self.nlist: NeighbourList | None = None
+        self._x_ref = None
+        self._rebuild()
+
+    # ---- set-up checks -------------------------------------------------------------------
+    def _check_pairs(self):
+        names = [m.name for m in self.materials.materials]
+        used = sorted(set(int(m) for m in np.unique(self.state.material)))
+        if max(used) >= len(names) or min(used) < 0:
+            raise ValueError(f"particle material index out of range 0..{len(names) - 1}")
+        wall_mats = sorted(set(int(m) for m in self.walls.mat))
+        for a in used:
+            for b in used + wall_mats:
+                if self.table[a, b, 0] == 0.0:
+                    raise ValueError(f"no contact parameters for pair {names[a]}-{names[b]}: add them to the material card")
+
+    def set_pair_table(self, table: np.ndarray) -> None:
+        """Swap in new pair parameters (same shape) without rebuilding anything (calibration, GUI)."""
+        if table.shape != self.table.shape:
+            raise ValueError(f"pair table shape {table.shape} differs from {self.table.shape}")
+        self.table = np.ascontiguousarray(table)
+
+    # ---- neighbour list ------------------------------------------------------------------
+    def _rebuild(self):
+        s = self.state
+        nw = max(len(self.walls), 1)
+        cell = 2.0 * float(s.radius.max()) + self.skin
+        lo, dims, h = cell_grid(s.x, cell, max(64, 4 * s.n))
+        order, cell_start = sort_by_cell(s.x, lo, dims, h)
+        old = self.nlist
+        old_ids = s.ids.copy()
+        s.permute(order)
+        self.wall_hist = np.ascontiguousarray(self.wall_hist.reshape(s.n, nw, HIST_WIDTH)[order].reshape(-1, HIST_WIDTH))
+        start, partner = build_half_list(s.x, s.radius, s.ids, lo, dims, h, cell_start, self.skin)
+        rev_start, rev_k = build_reverse(s.n, start, partner)
+        m = partner.shape[0]
+        hist = np.zeros((m, HIST_WIDTH))
+        if old is not None:
+            match_history(s.ids, start, partner, old_ids, old.start, old.partner, old.hist, hist)
+        nl = NeighbourList(start, partner, rev_start, rev_k, hist, builds=(old.builds + 1 if old else 1))
+        if old is not None and old.out_f.shape[0] >= m:
+            nl.out_f, nl.out_ti, nl.out_tj = old.out_f, old.out_ti, old.out_tj
+            nl.out_c, nl.touching = old.out_c, old.touching
+        else:
+            cap = int(1.25 * m) + 16
+            nl.out_f = np.zeros((cap, 3))
+            nl.out_ti = np.zeros((cap, 3))
+            nl.out_tj = np.zeros((cap, 3))
+            nl.out_c = np.zeros((cap, 2))
+            nl.touching = np.zeros(cap, dtype=np.uint8)
+        self.nlist = nl
+        self._x_ref = s.x.copy()
+
+    def rebuild_neighbours(self) -> None:
+        """Force a neighbour-list rebuild (with spatial re-sort); history is kept by id."""
+        self._rebuild()
+
+    # ---- stepping ------------------------------------------------------------------------
+    def add_observer(self, callback: Callable[[int, State], None], every: int = 1) -> None:
+        """Call `callback(step, state)` every `every` steps; the state arrays are read-only then."""
+        if every < 1:
+            raise ValueError("observer period must be >= 1 step")
+        self._observers.append(_Observer(callback, int(every)))
+
+    def step(self) -> None:
+        s, nl, wl = self.state, self.nlist, self.walls
+        moved = kick_drift(s.x, s.v, s.w, s.f, s.t, s.mass, s.moment, s.locked, self._x_ref, self.dt, 0.5 * self.skin)
+        if len(wl):
+            wl.advance(self.dt)
+        if moved:
+            self._rebuild()
+            nl = self.nlist
+        pair_forces(s.x, s.v, s.w, s.f, s.t, s.radius, s.mass, s.moment, s.material, nl.start, nl.partner, nl.hist,
+                    self.table, self.model.rolling_code, self.dt, nl.out_f, nl.out_ti, nl.out_tj, nl.out_c, nl.touching)
+        gather_walls_kick(s.x, s.v, s.w, s.f, s.t, s.radius, s.mass, s.moment, s.material, s.locked,
+                          nl.start, nl.rev_start, nl.rev_k, nl.out_f, nl.out_ti, nl.out_tj, nl.out_c, nl.touching,
+                          wl.kind, wl.geom, wl.vel, wl.mat, self.wall_hist,
+                          self.table, self.model.rolling_code, self.dt, self.gravity)
+        self.step_count += 1
+        self.time += self.dt
+        for ob in self._observers:
+            if self.step_count % ob.every == 0:
+                self._notify(ob)
+
+    def _notify(self, ob: _Observer) -> None:
+        arrays = self.state.as_arrays().values()
+        for a in arrays:
+            a.flags.writeable = False
+        try:
+            ob.callback(self.step_count, self.state)
+        finally:
+            for a in arrays:
+                a.flags.writeable = True
+
+    def run(self, n_steps: int, until: Callable[["Simulation"], bool] | None = None, check_every: int | None = None) -> int:
+        """Advance up to n_steps (stopping early when `until(sim)` is true at a check);
+        returns the steps taken. Raises SimulationDiverged, keeping the last good state."""
+        check_every = check_every or self.divergence_check_every
+        good, good_step = self.state.copy(), self.step_count
+        done = 0
+        while done < n_steps:
+            chunk = min(check_every, n_steps - done)
+            for _ in range(chunk):
+                self.step()
+            done += chunk
+            problem = self._divergence()
+            if problem:
+                self.state = good
+                self.step_count = good_step
+                self.nlist = None  # the list indexes the diverged ordering; contacts restart
+                self._rebuild()
+                raise SimulationDiverged(
+                    f"run diverged near step {self.step_count + chunk}: {problem}. The state of step {good_step} "
+                    f"is kept. Reduce dt_fraction (dt now {self.dt:.3g} s, {self.dt / self.t_rayleigh:.0%} of "
+                    f"the Rayleigh time) or check the material moduli and initial overlaps.", good, good_step)
+            good, good_step = self.state.copy(), self.step_count
+            if until is not None and until(self):
+                break
+        return done
+
+    def _divergence(self) -> str:
+        s = self.state
+        if not (np.isfinite(s.x).all() and np.isfinite(s.v).all() and np.isfinite(s.w).all()):
+            return "positions or velocities became NaN/inf"
+        vmax = float(np.sqrt((s.v**2).sum(axis=1).max()))
+        if vmax > self.max_speed_m_s:
+            return f"a particle reached {vmax:.3g} m/s, beyond the bound {self.max_speed_m_s} m/s"
+        return ""
+
+    # ---- energy --------------------------------------------------------------------------
+    def elastic_energy(self) -> float:
+        """Energy stored in Hertz normal springs, sum of 8/15 E* sqrt(R*) delta^2.5 (J)."""
+        s, nl = self.state, self.nlist
+        owner = np.repeat(np.arange(s.n), np.diff(nl.start))
+        j = nl.partner
+        d = np.linalg.norm(s.x[owner] - s.x[j], axis=1)
+        rsum = s.radius[owner] + s.radius[j]
+        delta = np.clip(rsum - d, 0.0, None)
+        r_star = s.radius[owner] * s.radius[j] / rsum
+        e_star = self.table[s.material[owner], s.material[j], 0]
+        return float(np.sum(8.0 / 15.0 * e_star * np.sqrt(r_star) * delta**2.5))
+
+    def potential_energy(self) -> float:
+        """Gravitational potential energy relative to the origin, J."""
+        return float(-np.sum(self.state.mass * (self.state.x @ self.gravity)))
+
+    # ---- save / load ---------------------------------------------------------------------
+    def save(self, path: str | Path) -> None:
+        """State, contact history (by id), walls, step and time into one .npz."""
+        s, nl = self.state, self.nlist
+        np.savez_compressed(
+            path, **{f"state_{k}": v for k, v in s.as_arrays().items()},
+            nl_start=nl.start, nl_partner=nl.partner, nl_hist=nl.hist, wall_hist=self.wall_hist,
+            wall_geom=self.walls.geom, wall_vel=self.walls.vel, step=self.step_count, time=self.time, dt=self.dt)
+
+    def load(self, path: str | Path) -> None:
+        """Resume from `save` output; the simulation must have the same walls and materials."""
+        data = np.load(path)
+        s = State(**{k[len("state_"):]: data[k].copy() for k in data.files if k.startswith("state_")})
+        if data["wall_geom"].shape != self.walls.geom.shape:
+            raise ValueError(f"{path} holds {data['wall_geom'].shape[0]} walls; this simulation has {len(self.walls)}")
+        self.state = s
+        self.walls.geom[:] = data["wall_geom"]
+        self.walls.vel[:] = data["wall_vel"]
+        self.step_count = int(data["step"])
+        self.time = float(data["time"])
+        self.dt = float(data["dt"])
+        self.wall_hist = data["wall_hist"].copy()
+        self.nlist = NeighbourList(data["nl_start"], data["nl_partner"], np.zeros(1, np.int64), np.zeros(0, np.int64),
+                                   data["nl_hist"].copy(), out_f=np.zeros((0, 3)))
+        self._rebuild()
+
+
+def set_threads(threads: int | None) -> int:
+    """Set numba's thread count (None: all cores); returns the count in use."""
+    if threads is not None:
+        if not (1 <= threads <= numba.config.NUMBA_NUM_THREADS):
+            raise ValueError(f"threads must lie in 1..{numba.config.NUMBA_NUM_THREADS}")
+        numba.set_num_threads(int(threads))
+    return numba.get_num_threads()
