@@ -1,0 +1,94 @@
+"""The steepest-ascent (or descent) path from a first-order model (Box & Wilson, 1951).
+
+Moving factors step along the sign of their first-order coefficients (reversed for descent);
+the others are held at stated actual values. With user step sizes (actual units) each moving
+factor takes that step; without them the steps are proportional to the coded coefficients
+(Box–Wilson), the factor with the largest |coefficient| crossing its screened range in the path.
+"""
+from __future__ import annotations
+
+from typing import Mapping
+
+import numpy as np
+import pandas as pd
+
+from doe.checks import Finding
+from doe.factors import Factor, as_factors
+
+
+def check_held_values(factors, fixed: Mapping[str, float]) -> list[Finding]:
+    """Findings for held values outside the factor's screened range (the screening says nothing there)."""
+    out = []
+    for f in as_factors(factors):
+        if f.name in fixed:
+            v = float(fixed[f.name])
+            if not f.low - 1e-12 <= v <= f.high + 1e-12:
+                out.append(Finding("range", f"{f.name} is held at {v:g}, outside its screened range "
+                                   f"{f.low:g} to {f.high:g} {f.unit}; the centre would be {f.centre:g}",
+                                   None, f.name))
+    return out
+
+
+def steepest_ascent_path(factors, coefficients: Mapping[str, float], fixed: Mapping[str, float],
+                         n_steps: int = 5, step_sizes: Mapping[str, float] | None = None,
+                         base: Mapping[str, float] | None = None, direction: str = "ascent") -> pd.DataFrame:
+    """Rows step = 1..n_steps with every factor's actual value.
+
+    coefficients: coded first-order coefficients of the moving factors (their signs set the way).
+    fixed: actual values of every other factor (must lie in the factor's range).
+    step_sizes: actual step magnitude per moving factor; default Box–Wilson proportional steps.
+    base: actual start of each moving factor; default the end of its range the path moves away from.
+    direction: "ascent" (raise the response) or "descent".
+    """
+    fs = as_factors(factors)
+    names = [f.name for f in fs]
+    by_name = {f.name: f for f in fs}
+    moving = list(coefficients)
+    if direction not in ("ascent", "descent"):
+        raise ValueError(f"direction must be 'ascent' or 'descent', got {direction!r}")
+    if n_steps < 2:
+        raise ValueError(f"a path needs at least 2 steps, got {n_steps}")
+    unknown = sorted((set(moving) | set(fixed)) - set(names))
+    if unknown:
+        raise ValueError(f"unknown factors {unknown}; the factors are {names}")
+    both = sorted(set(moving) & set(fixed))
+    if both:
+        raise ValueError(f"factors {both} are both moving and held; give each one role")
+    unset = [n for n in names if n not in moving and n not in fixed]
+    if unset:
+        raise ValueError(f"factors {unset} neither move nor have a held value; add them to `fixed`")
+    if not moving:
+        raise ValueError("no moving factors: pass the significant first-order coefficients")
+    problems = check_held_values(fs, fixed)
+    if problems:
+        raise ValueError("; ".join(p.message for p in problems))
+    flip = 1.0 if direction == "ascent" else -1.0
+    signs = {n: flip * np.sign(float(coefficients[n])) for n in moving}
+    zero = [n for n in moving if signs[n] == 0]
+    if zero:
+        raise ValueError(f"factors {zero} have a zero coefficient and no direction; hold them instead")
+    if step_sizes is None:
+        key = max(moving, key=lambda n: abs(float(coefficients[n])))
+        key_step = 2.0 / (n_steps - 1)  # coded units: the key factor crosses -1..+1
+        steps = {n: signs[n] * abs(float(coefficients[n])) / abs(float(coefficients[key])) * key_step
+                 * by_name[n].half_range for n in moving}
+    else:
+        missing = [n for n in moving if n not in step_sizes]
+        if missing:
+            raise ValueError(f"step sizes missing for moving factors {missing}")
+        bad = [n for n in moving if not float(step_sizes[n]) > 0]
+        if bad:
+            raise ValueError(f"step sizes must be positive magnitudes (the coefficients set the sign); check {bad}")
+        steps = {n: signs[n] * float(step_sizes[n]) for n in moving}
+    start = {}
+    for n in moving:
+        f: Factor = by_name[n]
+        start[n] = float(base[n]) if base is not None and n in base else (f.low if steps[n] > 0 else f.high)
+    rows = []
+    for i in range(n_steps):
+        row = {"step": i + 1}
+        for n in names:
+            v = start[n] + i * steps[n] if n in moving else float(fixed[n])
+            row[n] = float(np.round(v, 12))  # no 0.030000000000000002 in tables and run keys
+        rows.append(row)
+    return pd.DataFrame(rows, columns=["step"] + names)
