@@ -20,6 +20,7 @@ import numba
 import numpy as np
 
 from dem.contact import ContactModel, build_pair_table
+from dem.kernels.energy import hertz_elastic_energy
 from dem.kernels.forces import gather_walls_kick, kick_drift, pair_forces
 from dem.kernels.neighbors import build_half_list, build_reverse, cell_grid, match_history, sort_by_cell
 from dem.materials import MaterialSet
@@ -52,6 +53,7 @@ class NeighbourList:
     rev_start: np.ndarray
     rev_k: np.ndarray
     hist: np.ndarray
+    ids: np.ndarray       # particle ids of the rows the list indexes (history is matched by them)
     builds: int = 0
     out_f: np.ndarray = field(default=None)
     out_ti: np.ndarray = field(default=None)
@@ -121,7 +123,6 @@ class Simulation:
         lo, dims, h = cell_grid(s.x, cell, max(64, 4 * s.n))
         order, cell_start = sort_by_cell(s.x, lo, dims, h)
         old = self.nlist
-        old_ids = s.ids.copy()
         s.permute(order)
         self.wall_hist = np.ascontiguousarray(self.wall_hist.reshape(s.n, nw, HIST_WIDTH)[order].reshape(-1, HIST_WIDTH))
         start, partner = build_half_list(s.x, s.radius, s.ids, lo, dims, h, cell_start, self.skin)
@@ -129,8 +130,8 @@ class Simulation:
         m = partner.shape[0]
         hist = np.zeros((m, HIST_WIDTH))
         if old is not None:
-            match_history(s.ids, start, partner, old_ids, old.start, old.partner, old.hist, hist)
-        nl = NeighbourList(start, partner, rev_start, rev_k, hist, builds=(old.builds + 1 if old else 1))
+            match_history(s.ids, start, partner, old.ids, old.start, old.partner, old.hist, hist)
+        nl = NeighbourList(start, partner, rev_start, rev_k, hist, s.ids.copy(), builds=(old.builds + 1 if old else 1))
         if old is not None and old.out_f.shape[0] >= m:
             nl.out_f, nl.out_ti, nl.out_tj = old.out_f, old.out_ti, old.out_tj
             nl.out_c, nl.touching = old.out_c, old.touching
@@ -146,6 +147,18 @@ class Simulation:
 
     def rebuild_neighbours(self) -> None:
         """Force a neighbour-list rebuild (with spatial re-sort); history is kept by id."""
+        self._rebuild()
+
+    def reorder(self, order: np.ndarray) -> None:
+        """Permute the particle rows (with their wall history), then rebuild; pair history
+        follows the ids."""
+        order = np.asarray(order, dtype=np.int64)
+        n = self.state.n
+        if order.shape != (n,) or not np.array_equal(np.sort(order), np.arange(n)):
+            raise ValueError(f"order must be a permutation of 0..{n - 1}")
+        nw = max(len(self.walls), 1)
+        self.wall_hist = np.ascontiguousarray(self.wall_hist.reshape(n, nw, HIST_WIDTH)[order].reshape(-1, HIST_WIDTH))
+        self.state.permute(order)
         self._rebuild()
 
     # ---- stepping ------------------------------------------------------------------------
@@ -185,11 +198,24 @@ class Simulation:
             for a in arrays:
                 a.flags.writeable = True
 
+    def _snapshot(self):
+        nl = self.nlist
+        return (self.state.copy(), self.wall_hist.copy(), self.walls.geom.copy(), self.step_count, self.time,
+                NeighbourList(nl.start, nl.partner, nl.rev_start, nl.rev_k, nl.hist.copy(), nl.ids, nl.builds,
+                              out_f=np.zeros((0, 3))))
+
+    def _restore(self, snap) -> None:
+        state, wall_hist, wall_geom, step, time, nlist = snap
+        self.state, self.wall_hist, self.step_count, self.time, self.nlist = state.copy(), wall_hist.copy(), step, time, nlist
+        self.walls.geom[:] = wall_geom
+        self._rebuild()
+
     def run(self, n_steps: int, until: Callable[["Simulation"], bool] | None = None, check_every: int | None = None) -> int:
         """Advance up to n_steps (stopping early when `until(sim)` is true at a check);
-        returns the steps taken. Raises SimulationDiverged, keeping the last good state."""
+        returns the steps taken. Raises SimulationDiverged, keeping the last good state:
+        the simulation is rolled back to it and it is attached to the error."""
         check_every = check_every or self.divergence_check_every
-        good, good_step = self.state.copy(), self.step_count
+        good = self._snapshot()
         done = 0
         while done < n_steps:
             chunk = min(check_every, n_steps - done)
@@ -198,15 +224,14 @@ class Simulation:
             done += chunk
             problem = self._divergence()
             if problem:
-                self.state = good
-                self.step_count = good_step
-                self.nlist = None  # the list indexes the diverged ordering; contacts restart
-                self._rebuild()
+                bad_step = self.step_count
+                self._restore(good)
                 raise SimulationDiverged(
-                    f"run diverged near step {self.step_count + chunk}: {problem}. The state of step {good_step} "
-                    f"is kept. Reduce dt_fraction (dt now {self.dt:.3g} s, {self.dt / self.t_rayleigh:.0%} of "
-                    f"the Rayleigh time) or check the material moduli and initial overlaps.", good, good_step)
-            good, good_step = self.state.copy(), self.step_count
+                    f"run diverged by step {bad_step}: {problem}. Rolled back to the last good state (step "
+                    f"{self.step_count}). Reduce dt_fraction (dt now {self.dt:.3g} s, {self.dt / self.t_rayleigh:.0%} of "
+                    f"the Rayleigh time) or check the material moduli and initial overlaps.",
+                    self.state.copy(), self.step_count)
+            good = self._snapshot()
             if until is not None and until(self):
                 break
         return done
@@ -222,16 +247,10 @@ class Simulation:
 
     # ---- energy --------------------------------------------------------------------------
     def elastic_energy(self) -> float:
-        """Energy stored in Hertz normal springs, sum of 8/15 E* sqrt(R*) delta^2.5 (J)."""
-        s, nl = self.state, self.nlist
-        owner = np.repeat(np.arange(s.n), np.diff(nl.start))
-        j = nl.partner
-        d = np.linalg.norm(s.x[owner] - s.x[j], axis=1)
-        rsum = s.radius[owner] + s.radius[j]
-        delta = np.clip(rsum - d, 0.0, None)
-        r_star = s.radius[owner] * s.radius[j] / rsum
-        e_star = self.table[s.material[owner], s.material[j], 0]
-        return float(np.sum(8.0 / 15.0 * e_star * np.sqrt(r_star) * delta**2.5))
+        """Energy stored in the Hertz normal springs of pairs and wall contacts, J."""
+        s, nl, wl = self.state, self.nlist, self.walls
+        return float(hertz_elastic_energy(s.x, s.radius, s.material, nl.start, nl.partner, self.table,
+                                          wl.kind, wl.geom, wl.mat))
 
     def potential_energy(self) -> float:
         """Gravitational potential energy relative to the origin, J."""
@@ -260,7 +279,7 @@ class Simulation:
         self.dt = float(data["dt"])
         self.wall_hist = data["wall_hist"].copy()
         self.nlist = NeighbourList(data["nl_start"], data["nl_partner"], np.zeros(1, np.int64), np.zeros(0, np.int64),
-                                   data["nl_hist"].copy(), out_f=np.zeros((0, 3)))
+                                   data["nl_hist"].copy(), s.ids.copy(), out_f=np.zeros((0, 3)))
         self._rebuild()
 
 

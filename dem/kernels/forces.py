@@ -171,6 +171,8 @@ def gather_walls_kick(x, v, w, f, t, radius, mass, moment, material, locked,
                 tx -= c * w[i, 0] / wm
                 ty -= c * w[i, 1] / wm
                 tz -= c * w[i, 2] / wm
+        if locked[i]:  # a held rotation has no torque to predict a spin from
+            tx = ty = tz = 0.0
         f[i, 0] = fx
         f[i, 1] = fy
         f[i, 2] = fz
