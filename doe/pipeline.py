@@ -1,0 +1,323 @@
+"""The staged calibration as plain data flow: screening -> ascent -> response surface -> optimum ->
+verification. Each stage takes tables (factor table: name, unit, low, high; effects; coefficients)
+and an injected `simulate(runs) -> responses`, and returns tables. With a RunStore every run is
+committed as it completes and every stage table is written, so rerunning the same call resumes.
+
+This is the paper's procedure (Plackett–Burman screening, steepest ascent, Box–Behnken surface,
+inverse solution for the measured angle), stated so a DEM rig can be dropped in for `simulate`.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Mapping
+
+import numpy as np
+import pandas as pd
+
+from doe.anova import Fit, fit_model
+from doe.ascent import steepest_ascent_path
+from doe.box_behnken import box_behnken
+from doe.central_composite import central_composite
+from doe.design import Design
+from doe.effects import standardized_effects
+from doe.elimination import backward_eliminate
+from doe.executors import Executor
+from doe.factors import Factor, as_factors, factors_table, to_coded
+from doe.inverse import Inversion, invert
+from doe.plackett_burman import plackett_burman
+from doe.runner import Simulate, run_seed, run_table
+from doe.runstore import RunStore
+from doe.terms import main_effect_terms, quadratic_terms
+
+
+@dataclass(frozen=True)
+class Screening:
+    runs: pd.DataFrame         # std_order, replicate, seed, factors (actual), responses
+    anova: pd.DataFrame
+    statistics: pd.DataFrame
+    effects: pd.DataFrame      # Pareto table: term, coefficient, effect, t, p, significant, ...
+
+
+@dataclass(frozen=True)
+class Ascent:
+    runs: pd.DataFrame         # step, replicate, seed, factors, responses
+    path: pd.DataFrame         # step, factors, mean, sd, n, error, relative_error_percent
+    best: pd.DataFrame         # the path row closest to the target
+    region: pd.DataFrame       # factor table for the response surface: best +- one step
+    held: pd.DataFrame         # name, value: factors held through the later stages
+
+
+@dataclass(frozen=True)
+class ResponseSurface:
+    runs: pd.DataFrame
+    anova: pd.DataFrame              # full quadratic, Type III
+    statistics: pd.DataFrame
+    coefficients: pd.DataFrame       # coded
+    actual_coefficients: pd.DataFrame
+    reduced_anova: pd.DataFrame      # after hierarchical backward elimination (== full if none)
+    reduced_statistics: pd.DataFrame
+    reduced_coefficients: pd.DataFrame
+    reduced_actual_coefficients: pd.DataFrame
+    elimination: pd.DataFrame        # step, removed, p, alpha
+
+
+@dataclass(frozen=True)
+class Verification:
+    runs: pd.DataFrame
+    summary: pd.DataFrame  # predicted, mean, sd, n, band_low, band_high, target, error, relative_error_percent
+
+
+@dataclass(frozen=True)
+class Calibration:
+    screening: Screening
+    ascent: Ascent
+    surface: ResponseSurface
+    optimum: Inversion
+    verification: Verification
+
+
+def _held_mapping(held) -> dict[str, float]:
+    if held is None:
+        return {}
+    if isinstance(held, pd.DataFrame):
+        if not {"name", "value"} <= set(held.columns):
+            raise ValueError("a held-factor table needs columns name and value")
+        return {str(n): float(v) for n, v in zip(held["name"], held["value"])}
+    return {str(k): float(v) for k, v in held.items()}
+
+
+def _pick_response(table: pd.DataFrame, known: list[str], response: str | None) -> str:
+    outputs = [c for c in table.columns if c not in known]
+    if response is None:
+        if not outputs:
+            raise ValueError("simulate returned no responses")
+        return outputs[0]
+    if response not in outputs:
+        raise ValueError(f"response {response!r} not among simulate's outputs {outputs}")
+    return response
+
+
+def _replicated_runs(design: Design, replicates: int, seed: int, stage: str, held: Mapping[str, float],
+                     run_order_seed: int) -> pd.DataFrame:
+    if replicates < 1:
+        raise ValueError(f"replicates must be at least 1, got {replicates}")
+    actual = design.randomized(run_order_seed).actual()
+    parts = []
+    for r in range(1, replicates + 1):
+        part = actual.copy()
+        for name, value in held.items():
+            part[name] = value
+        part.insert(0, "seed", [run_seed(seed, stage, int(i), r) for i in part.index])
+        part.insert(0, "replicate", r)
+        parts.append(part.reset_index())
+    return pd.concat(parts, ignore_index=True)
+
+
+def _stage(calibration: str, name: str) -> str:
+    return f"{calibration}/{name}"
+
+
+def _store_tables(store: RunStore | None, calibration: str, tables: Mapping[str, pd.DataFrame]) -> None:
+    if store is not None:
+        for name, table in tables.items():
+            store.put_table(calibration, name, table)
+
+
+def screening(factors, simulate: Simulate, n_runs: int | None = None, replicates: int = 1,
+              alpha: float = 0.05, response: str | None = None, seed: int = 0,
+              calibration: str = "calibration", store: RunStore | None = None,
+              executor: Executor | None = None) -> Screening:
+    """Plackett–Burman screening of all `factors` (factor table or Factor sequence).
+
+    The main-effects model leaves the dummy columns out, so they pool into the residual."""
+    fs = as_factors(factors)
+    names = [f.name for f in fs]
+    design = plackett_burman(fs, n_runs)
+    runs = _replicated_runs(design, replicates, seed, "screening", {}, seed)
+    done = run_table(runs, simulate, _stage(calibration, "screening"), names, store, executor)
+    y = _pick_response(done, list(runs.columns), response)
+    coded = to_coded(done, fs)
+    fit = fit_model(coded, y, main_effect_terms(names), factors=fs, replicate_columns=names)
+    effects = standardized_effects(fit, alpha)
+    out = Screening(runs=done, anova=fit.anova, statistics=fit.statistics, effects=effects)
+    _store_tables(store, calibration, {"screening_runs": done, "screening_anova": fit.anova,
+                                       "screening_statistics": fit.statistics, "screening_effects": effects})
+    return out
+
+
+def ascent(factors, effects: pd.DataFrame, simulate: Simulate, target: float,
+           held: Mapping[str, float] | pd.DataFrame | None = None,
+           step_sizes: Mapping[str, float] | None = None, base: Mapping[str, float] | None = None,
+           n_steps: int = 5, direction: str = "ascent", moving: list[str] | None = None,
+           replicates: int = 1, response: str | None = None, seed: int = 0,
+           calibration: str = "calibration", store: RunStore | None = None,
+           executor: Executor | None = None) -> Ascent:
+    """Steepest ascent along the significant screening effects, toward `target`.
+
+    effects: the screening effects table (term, coefficient, significant).
+    moving: factors to move (default: the significant ones); the rest are held at `held`
+        (default: the centre of their range).
+    The response-surface region is the path step closest to the target +- one step.
+    """
+    fs = as_factors(factors)
+    eff = effects.set_index("term")
+    if moving is None:
+        moving = [t for t in eff.index if bool(eff.loc[t, "significant"])]
+    if not moving:
+        raise ValueError("no factor was significant in the screening; raise alpha, add replicates or widen ranges")
+    unknown = [m for m in moving if m not in eff.index]
+    if unknown:
+        raise ValueError(f"moving factors {unknown} have no screening effect; the effects are {list(eff.index)}")
+    held_values = _held_mapping(held)
+    for f in fs:
+        if f.name not in moving and f.name not in held_values:
+            held_values[f.name] = f.centre
+    coefficients = {m: float(eff.loc[m, "coefficient"]) for m in moving}
+    # keep factor order in the path and region
+    coefficients = {f.name: coefficients[f.name] for f in fs if f.name in coefficients}
+    path = steepest_ascent_path(fs, coefficients, {k: v for k, v in held_values.items() if k not in coefficients},
+                                n_steps=n_steps, step_sizes=step_sizes, base=base, direction=direction)
+    names = [f.name for f in fs]
+    parts = []
+    for r in range(1, replicates + 1):
+        part = path.copy()
+        part.insert(1, "replicate", r)
+        part.insert(2, "seed", [run_seed(seed, "ascent", int(s), r) for s in path["step"]])
+        parts.append(part)
+    runs = pd.concat(parts, ignore_index=True)
+    done = run_table(runs, simulate, _stage(calibration, "ascent"), names, store, executor)
+    y = _pick_response(done, list(runs.columns), response)
+    summary = path.copy()
+    grouped = done.groupby("step")[y]
+    summary["mean"] = grouped.mean().to_numpy()
+    summary["sd"] = grouped.std(ddof=1).to_numpy() if replicates > 1 else np.nan
+    summary["n"] = grouped.size().to_numpy()
+    summary["error"] = summary["mean"] - target
+    summary["relative_error_percent"] = 100 * summary["error"].abs() / abs(target)
+    best_i = int(summary["error"].abs().idxmin())
+    best = summary.loc[[best_i]].reset_index(drop=True)
+    step = {m: abs(float(path[m].iloc[1] - path[m].iloc[0])) for m in coefficients}
+    by_name = {f.name: f for f in fs}
+    region = factors_table([Factor(name=m, low=float(np.round(best[m].iloc[0] - step[m], 12)),
+                                             high=float(np.round(best[m].iloc[0] + step[m], 12)),
+                                             unit=by_name[m].unit) for m in coefficients])
+    held_table = pd.DataFrame({"name": [n for n in names if n not in coefficients],
+                               "value": [held_values[n] for n in names if n not in coefficients]})
+    out = Ascent(runs=done, path=summary, best=best, region=region, held=held_table)
+    _store_tables(store, calibration, {"ascent_runs": done, "ascent_path": summary, "ascent_best": best,
+                                       "surface_region": region, "held": held_table})
+    return out
+
+
+def surface_design(region_factors) -> Design:
+    """Box–Behnken for 3–7 factors; face-centred central composite for 2 (stays inside the region)."""
+    k = len(region_factors)
+    if 3 <= k <= 7:
+        return box_behnken(region_factors)
+    if k == 2:
+        return central_composite(region_factors, alpha="face-centred", center_points=5)
+    raise ValueError(f"a response surface here takes 2 to 7 factors, got {k}")
+
+
+def response_surface(region: pd.DataFrame, simulate: Simulate,
+                     held: Mapping[str, float] | pd.DataFrame | None = None, replicates: int = 1,
+                     alpha: float = 0.05, eliminate: bool = True, response: str | None = None,
+                     seed: int = 0, calibration: str = "calibration", store: RunStore | None = None,
+                     executor: Executor | None = None) -> ResponseSurface:
+    """Fit a full quadratic over `region` (factor table) and its hierarchical backward reduction."""
+    fs = as_factors(region)
+    names = [f.name for f in fs]
+    held_values = _held_mapping(held)
+    clash = sorted(set(held_values) & set(names))
+    if clash:
+        raise ValueError(f"factors {clash} are both in the region and held")
+    design = surface_design(fs)
+    runs = _replicated_runs(design, replicates, seed, "surface", held_values, seed)
+    done = run_table(runs, simulate, _stage(calibration, "surface"), names + list(held_values), store, executor)
+    y = _pick_response(done, list(runs.columns), response)
+    coded = to_coded(done, fs)
+    full = fit_model(coded, y, quadratic_terms(names), factors=fs, replicate_columns=names)
+    if eliminate:
+        reduced, steps = backward_eliminate(coded, y, quadratic_terms(names), alpha, factors=fs,
+                                            replicate_columns=names)
+    else:
+        reduced, steps = full, pd.DataFrame(columns=["step", "removed", "p", "alpha"])
+    out = ResponseSurface(runs=done, anova=full.anova, statistics=full.statistics,
+                          coefficients=full.coefficients, actual_coefficients=full.actual_coefficients,
+                          reduced_anova=reduced.anova, reduced_statistics=reduced.statistics,
+                          reduced_coefficients=reduced.coefficients,
+                          reduced_actual_coefficients=reduced.actual_coefficients, elimination=steps)
+    _store_tables(store, calibration, {
+        "surface_runs": done, "surface_anova": full.anova, "surface_statistics": full.statistics,
+        "surface_coefficients": full.coefficients, "surface_actual_coefficients": full.actual_coefficients,
+        "surface_reduced_anova": reduced.anova, "surface_reduced_coefficients": reduced.coefficients,
+        "surface_reduced_actual_coefficients": reduced.actual_coefficients, "surface_elimination": steps})
+    return out
+
+
+def optimum(coefficients: pd.DataFrame, region: pd.DataFrame, target: float, rule: str = "nearest_centre",
+            factor_targets: Mapping[str, float] | None = None,
+            response_limits: tuple[float, float] | None = None, calibration: str = "calibration",
+            store: RunStore | None = None) -> Inversion:
+    """Solve the coded surface (term, coefficient) for `target` over `region`: level set, extent, choice."""
+    inv = invert(coefficients, region, target, rule=rule, factor_targets=factor_targets,
+                 response_limits=response_limits)
+    _store_tables(store, calibration, {"optimum_level_set": inv.level_set, "optimum_extent": inv.extent,
+                                       "optimum_chosen": inv.chosen})
+    return inv
+
+
+def verification(region: pd.DataFrame, point: pd.DataFrame, simulate: Simulate, target: float,
+                 held: Mapping[str, float] | pd.DataFrame | None = None, replicates: int = 3,
+                 response: str | None = None, seed: int = 0, calibration: str = "calibration",
+                 store: RunStore | None = None, executor: Executor | None = None) -> Verification:
+    """Rerun the chosen point with `replicates` seeds; the band is mean +- 2 sd."""
+    fs = as_factors(region)
+    names = [f.name for f in fs]
+    missing = [n for n in names if n not in point.columns]
+    if missing or len(point) != 1:
+        raise ValueError(f"point must be a one-row table with the region's factors {names}; missing {missing}")
+    held_values = _held_mapping(held)
+    if replicates < 1:
+        raise ValueError(f"replicates must be at least 1, got {replicates}")
+    base = {n: float(point[n].iloc[0]) for n in names} | held_values
+    runs = pd.DataFrame([{"replicate": r, "seed": run_seed(seed, "verification", 1, r), **base}
+                         for r in range(1, replicates + 1)])
+    done = run_table(runs, simulate, _stage(calibration, "verification"), list(base), store, executor)
+    y = _pick_response(done, list(runs.columns), response)
+    mean = float(done[y].mean())
+    sd = float(done[y].std(ddof=1)) if replicates > 1 else np.nan
+    summary = pd.DataFrame([{
+        "predicted": float(point["predicted"].iloc[0]) if "predicted" in point.columns else np.nan,
+        "mean": mean, "sd": sd, "n": replicates,
+        "band_low": mean - 2 * sd, "band_high": mean + 2 * sd,
+        "target": float(target), "error": mean - target,
+        "relative_error_percent": 100 * abs(mean - target) / abs(target),
+    }])
+    _store_tables(store, calibration, {"verification_runs": done, "verification_summary": summary})
+    return Verification(runs=done, summary=summary)
+
+
+def calibrate(factors, simulate: Simulate, target: float,
+              step_sizes: Mapping[str, float] | None = None,
+              held: Mapping[str, float] | None = None, n_steps: int = 5, pb_runs: int | None = None,
+              replicates: int = 1, verification_replicates: int = 3, alpha: float = 0.05,
+              rule: str = "nearest_centre", response: str | None = None, seed: int = 0,
+              calibration: str = "calibration", store: RunStore | None = None,
+              executor: Executor | None = None) -> Calibration:
+    """All five stages in order. Rerun with the same arguments and store to resume after a crash.
+
+    The ascent climbs if the screening mean is below the target and descends otherwise; the optimum
+    uses the reduced (backward-eliminated) surface.
+    """
+    common = dict(response=response, seed=seed, calibration=calibration, store=store, executor=executor)
+    s = screening(factors, simulate, n_runs=pb_runs, replicates=replicates, alpha=alpha, **common)
+    y = _pick_response(s.runs, ["std_order", "replicate", "seed"] + [f.name for f in as_factors(factors)], response)
+    direction = "ascent" if float(s.runs[y].mean()) < target else "descent"
+    a = ascent(factors, s.effects, simulate, target, held=held, step_sizes=step_sizes, n_steps=n_steps,
+               direction=direction, replicates=replicates, **common)
+    rs = response_surface(a.region, simulate, held=a.held, replicates=replicates, alpha=alpha, **common)
+    opt = optimum(rs.reduced_coefficients, a.region, target, rule=rule, calibration=calibration, store=store)
+    v = verification(a.region, opt.chosen, simulate, target, held=a.held, replicates=verification_replicates,
+                     **common)
+    return Calibration(screening=s, ascent=a, surface=rs, optimum=opt, verification=v)
