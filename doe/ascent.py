@@ -24,7 +24,7 @@ def check_held_values(factors, fixed: Mapping[str, float]) -> list[Finding]:
             v = float(fixed[f.name])
             if not f.low - 1e-12 <= v <= f.high + 1e-12:
                 out.append(Finding("range", f"{f.name} is held at {v:g}, outside its screened range "
-                                   f"{f.low:g} to {f.high:g} {f.unit}; the centre would be {f.centre:g}",
+                                   f"{f.low:g} to {f.high:g}{'' if f.unit == '1' else ' ' + f.unit}; the centre would be {f.centre:g}",
                                    None, f.name))
     return out
 
