@@ -82,9 +82,29 @@ def _random_rotations(k: int) -> np.ndarray:
     )
 
 
+@numba.njit(cache=True, inline="always")
+def _accumulate(out_v, out_m1, out_m2, i, m, c2, c3, c4, ux, uy, uz):
+    out_v[i, m] += c2
+    out_m1[i, m, 0] += c3 * ux
+    out_m1[i, m, 1] += c3 * uy
+    out_m1[i, m, 2] += c3 * uz
+    out_m2[i, m, 0] += c4 * ux * ux
+    out_m2[i, m, 1] += c4 * uy * uy
+    out_m2[i, m, 2] += c4 * uz * uz
+    out_m2[i, m, 3] += c4 * uy * uz
+    out_m2[i, m, 4] += c4 * ux * uz
+    out_m2[i, m, 5] += c4 * ux * uy
+
+
 @numba.njit(cache=True, parallel=True)
-def _overlap_correction(radii, cap_ptr, cap_normal, cap_offset, needs, rot, u, w, out_v, out_m1, out_m2):
-    """Per sphere: integral over (sum of caps - union of caps) of 1, x, x x^T about its centre.
+def _ray_integrals(radii, cap_ptr, cap_normal, cap_offset, needs, rot, u, w, out_v, out_m1, out_m2):
+    """Per sphere, two quadratures of moments (1, x, x x^T about its centre, in its rotated
+    frame; second moments as xx, yy, zz, yz, xz, xy):
+      m = 0: the correction  sum(caps) - union(caps),  added to the closed form;
+      m = 1: the piece itself, the ray interval between the caps.
+    The correction is small where caps barely meet; the piece is better where they remove
+    most of the ball (a small difference of large terms otherwise). The caller keeps, per
+    sphere, whichever changes less between this rule and one of half the resolution.
 
     Caps of sphere i are rows cap_ptr[i]:cap_ptr[i+1] (unit normal, plane offset a: the cap is
     x.n >= a). Along a ray t*u, t in [0, R], a cap is either [t0, R] (u.n > 0) or [0, t1]
@@ -101,9 +121,6 @@ def _overlap_correction(radii, cap_ptr, cap_normal, cap_offset, needs, rot, u, w
             for a in range(3):
                 nl[c, a] = rot[i, 0, a] * cap_normal[p0 + c, 0] + rot[i, 1, a] * cap_normal[p0 + c, 1] \
                     + rot[i, 2, a] * cap_normal[p0 + c, 2]
-        v = 0.0
-        m1 = np.zeros(3)
-        m2 = np.zeros((3, 3))
         for d in range(u.shape[0]):
             ux, uy, uz = u[d, 0], u[d, 1], u[d, 2]
             s_min = r
@@ -134,42 +151,19 @@ def _overlap_correction(radii, cap_ptr, cap_normal, cap_offset, needs, rot, u, w
                     sum2 += (hi**3 - lo**3) / 3.0
                     sum3 += (hi**4 - lo**4) / 4.0
                     sum4 += (hi**5 - lo**5) / 5.0
+            if e_max < s_min:
+                _accumulate(out_v, out_m1, out_m2, i, 1, w[d] * (s_min**3 - e_max**3) / 3.0,
+                            w[d] * (s_min**4 - e_max**4) / 4.0, w[d] * (s_min**5 - e_max**5) / 5.0, ux, uy, uz)
             if nseg < 2:
-                continue  # one cap on this ray: the closed form already has it exactly
+                continue  # at most one cap on this ray: the closed form has it exactly
             if e_max >= s_min:
                 un2, un3, un4 = r**3 / 3.0, r**4 / 4.0, r**5 / 5.0
             else:
                 un2 = (e_max**3 + r**3 - s_min**3) / 3.0
                 un3 = (e_max**4 + r**4 - s_min**4) / 4.0
                 un4 = (e_max**5 + r**5 - s_min**5) / 5.0
-            c2 = (sum2 - un2) * w[d]
-            c3 = (sum3 - un3) * w[d]
-            c4 = (sum4 - un4) * w[d]
-            if c2 == 0.0 and c3 == 0.0 and c4 == 0.0:
-                continue
-            v += c2
-            m1[0] += c3 * ux
-            m1[1] += c3 * uy
-            m1[2] += c3 * uz
-            m2[0, 0] += c4 * ux * ux
-            m2[0, 1] += c4 * ux * uy
-            m2[0, 2] += c4 * ux * uz
-            m2[1, 1] += c4 * uy * uy
-            m2[1, 2] += c4 * uy * uz
-            m2[2, 2] += c4 * uz * uz
-        m2[1, 0] = m2[0, 1]
-        m2[2, 0] = m2[0, 2]
-        m2[2, 1] = m2[1, 2]
-        out_v[i] = v
-        for a in range(3):  # back to the global frame: R m1, R m2 R^T
-            out_m1[i, a] = rot[i, a, 0] * m1[0] + rot[i, a, 1] * m1[1] + rot[i, a, 2] * m1[2]
-        for a in range(3):
-            for b in range(3):
-                acc = 0.0
-                for p in range(3):
-                    for q in range(3):
-                        acc += rot[i, a, p] * m2[p, q] * rot[i, b, q]
-                out_m2[i, a, b] = acc
+            _accumulate(out_v, out_m1, out_m2, i, 0, (sum2 - un2) * w[d], (sum3 - un3) * w[d],
+                        (sum4 - un4) * w[d], ux, uy, uz)
 
 
 @numba.njit(cache=True)
@@ -254,6 +248,16 @@ def _not_nested(ptr, normal, offset):
     return keep
 
 
+def _about_centroid(vol, m1, m2, c):
+    """Sum per-sphere pieces (moments about their centres c) into volume, centroid and J."""
+    total = vol.sum()
+    centroid = (vol[:, None] * c + m1).sum(axis=0) / total
+    second = (m2 + np.einsum("ia,ib->iab", c, m1) + np.einsum("ia,ib->iab", m1, c)
+              + np.einsum("i,ia,ib->iab", vol, c, c)).sum(axis=0)
+    second = second - total * np.outer(centroid, centroid)
+    return total, centroid, 0.5 * (second + second.T)
+
+
 def union_moments(centres_m: np.ndarray, radii_m: np.ndarray, polar_nodes: int = DEFAULT_POLAR_NODES) -> UnionMoments:
     """Volume, centroid and second-moment tensor of the union of spheres (unit density).
 
@@ -294,25 +298,37 @@ def union_moments(centres_m: np.ndarray, radii_m: np.ndarray, polar_nodes: int =
     err = 0.0
     if not exact:
         rot = _random_rotations(len(r))
-        corr = []
+        runs = []
         for n in (polar_nodes, max(2, polar_nodes // 2)):
             u, w = _directions(n)
-            cv_, cm_, cs_ = np.zeros(len(r)), np.zeros((len(r), 3)), np.zeros((len(r), 3, 3))
-            _overlap_correction(r, ptr, normal, offset, needs, rot, u, w, cv_, cm_, cs_)
-            corr.append((cv_, cm_, cs_))
-        vol_full = vol + corr[0][0]
-        err = abs(corr[0][0].sum() - corr[1][0].sum()) / max(vol_full[~dead].sum(), 1e-300)
-        vol, m1, m2 = vol_full, m1 + corr[0][1], m2 + corr[0][2]
+            qv, qm1, q6 = np.zeros((len(r), 2)), np.zeros((len(r), 2, 3)), np.zeros((len(r), 2, 6))
+            _ray_integrals(r, ptr, normal, offset, needs, rot, u, w, qv, qm1, q6)
+            # back from each sphere's rotated frame: R m1, R m2 R^T
+            qm2 = q6[..., [0, 5, 4, 5, 1, 3, 4, 3, 2]].reshape(len(r), 2, 3, 3)
+            qm1 = np.einsum("iab,imb->ima", rot, qm1)
+            qm2 = np.einsum("iap,impq,ibq->imab", rot, qm2, rot)
+            runs.append((qv, qm1, qm2))
+        (qv, qm1, qm2), (hv, hm1, hm2) = runs
+        # per sphere, keep the formulation that moves less when the rule is halved
+        scale_v = 4.0 / 3.0 * np.pi * r**3
+        scale_m2 = 4.0 * np.pi * r**5 / 15.0
+        change = np.abs(qv - hv) / scale_v[:, None] + np.abs(qm2 - hm2).max(axis=(2, 3)) / scale_m2[:, None]
+        use_piece = needs & (change[:, 1] < change[:, 0])
+        est = []
+        for v_, m1_, m2_ in ((qv, qm1, qm2), (hv, hm1, hm2)):
+            pv = np.where(use_piece, v_[:, 1], vol + v_[:, 0])
+            pm1 = np.where(use_piece[:, None], m1_[:, 1], m1 + m1_[:, 0])
+            pm2 = np.where(use_piece[:, None, None], m2_[:, 1], m2 + m2_[:, 0])
+            est.append((pv, pm1, pm2))
+        (vol, m1, m2), half = est
+        live = ~dead
+        j_full = _about_centroid(vol[live], m1[live], m2[live], c[live])[2]
+        j_half = _about_centroid(half[0][live], half[1][live], half[2][live], c[live])[2]
+        err = max(abs(vol[live].sum() - half[0][live].sum()) / vol[live].sum(),
+                  np.abs(j_full - j_half).max() / np.abs(j_full).max())
 
     live = ~dead
-    vol, m1, m2, c = vol[live], m1[live], m2[live], c[live]
-    total = vol.sum()
-    first = (vol[:, None] * c + m1).sum(axis=0)
-    centroid = first / total
-    second = (m2 + np.einsum("ia,ib->iab", c, m1) + np.einsum("ia,ib->iab", m1, c)
-              + np.einsum("i,ia,ib->iab", vol, c, c)).sum(axis=0)
-    second = second - total * np.outer(centroid, centroid)
-    second = 0.5 * (second + second.T)
+    total, centroid, second = _about_centroid(vol[live], m1[live], m2[live], c[live])
     return UnionMoments(
         volume_m3=float(total * scale**3),
         centroid_m=centroid * scale + ref,
