@@ -42,6 +42,10 @@ def run(args) -> int:
     table = _read_csv(args.path)
     if args.index in table.columns:
         table = table.set_index(args.index)
+        try:  # printed run numbers: report them as numbers
+            table.index = table.index.astype(int)
+        except ValueError:
+            pass
     factors = None if not args.factors else [c.strip() for c in args.factors.split(",") if c.strip()]
     published = _read_csv(args.published) if args.published else None
     analysis = analyze_table(table, args.design, args.response, factors, printed_anova=published)
