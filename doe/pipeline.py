@@ -24,7 +24,7 @@ from doe.elimination import backward_eliminate
 from doe.executors import Executor
 from doe.factors import Factor, as_factors, factors_table, to_coded
 from doe.inverse import Inversion, invert
-from doe.plackett_burman import plackett_burman
+from doe.plackett_burman import GENERATOR_ROWS, plackett_burman
 from doe.runner import Simulate, run_seed, run_table
 from doe.runstore import RunStore
 from doe.terms import main_effect_terms, quadratic_terms
@@ -123,15 +123,30 @@ def _store_tables(store: RunStore | None, calibration: str, tables: Mapping[str,
             store.put_table(calibration, name, table)
 
 
+MIN_ERROR_DF = 4  # residual df for a usable t-test of the effects with one replicate
+
+
+def screening_run_count(n_factors: int) -> int:
+    for n in sorted(GENERATOR_ROWS):
+        if n - 1 - n_factors >= MIN_ERROR_DF:
+            return n
+    raise ValueError(f"{n_factors} factors leave too few error degrees of freedom in {max(GENERATOR_ROWS)} runs; "
+                     "screen fewer factors at a time")
+
+
 def screening(factors, simulate: Simulate, n_runs: int | None = None, replicates: int = 1,
               alpha: float = 0.05, response: str | None = None, seed: int = 0,
               calibration: str = "calibration", store: RunStore | None = None,
               executor: Executor | None = None) -> Screening:
     """Plackett–Burman screening of all `factors` (factor table or Factor sequence).
 
-    The main-effects model leaves the dummy columns out, so they pool into the residual."""
+    n_runs: default the smallest design leaving at least MIN_ERROR_DF dummy columns (12 runs for 6
+    factors, as in the paper). The main-effects model leaves the dummy columns out, so they pool
+    into the residual and the effects can be tested."""
     fs = as_factors(factors)
     names = [f.name for f in fs]
+    if n_runs is None:
+        n_runs = screening_run_count(len(fs))
     design = plackett_burman(fs, n_runs)
     runs = _replicated_runs(design, replicates, seed, "screening", {}, seed)
     done = run_table(runs, simulate, _stage(calibration, "screening"), names, store, executor)

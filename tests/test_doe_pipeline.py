@@ -1,0 +1,100 @@
+"""The staged pipeline on an analytic law with planted effects: screening finds the planted factors,
+the response surface recovers the planted quadratic coefficients, the calibration lands on the target;
+the executors agree."""
+import numpy as np
+import pandas as pd
+import pytest
+
+from doe.anova import actual_coefficients
+from doe.executors import DaskExecutor, ProcessExecutor, SerialExecutor
+from doe.factors import Factor, factors_table
+from doe.pipeline import calibrate, response_surface, screening
+from doe.synthetic import PolynomialLaw
+
+FACTORS = [Factor("mu_s", 0.4, 0.8), Factor("mu_r", 0.01, 0.09), Factor("e_pp", 0.3, 0.5),
+           Factor("mu_s_wall", 0.4, 0.7), Factor("mu_r_wall", 0.01, 0.05), Factor("e_pw", 0.35, 0.5)]
+
+
+def screening_law(noise_sd=0.3):
+    # planted: mu_s, e_pp and mu_r_wall matter; curvature in PB aliases only with the mean
+    return PolynomialLaw.from_mapping(FACTORS, {"Intercept": 30.0, "mu_s": 3.0, "e_pp": -1.5, "mu_r_wall": 2.0,
+                                                "mu_s^2": -1.0}, noise_sd=noise_sd, response="angle_deg")
+
+
+def test_screening_finds_the_planted_factors():
+    s = screening(FACTORS, screening_law(), n_runs=12, seed=4, executor=SerialExecutor())
+    assert set(s.effects.loc[s.effects.significant, "term"]) == {"mu_s", "e_pp", "mu_r_wall"}
+    assert s.effects["term"].tolist()[:3] == ["mu_s", "mu_r_wall", "e_pp"]
+    coef = s.effects.set_index("term")["coefficient"]
+    assert coef["mu_s"] == pytest.approx(3.0, abs=0.3) and coef["e_pp"] == pytest.approx(-1.5, abs=0.3)
+    assert len(s.runs) == 12 and s.runs["seed"].nunique() == 12
+
+
+REGION = [Factor("a", 0.2, 0.6, "1"), Factor("b", 0.01, 0.05, "1"), Factor("c", 0.3, 0.4, "1")]
+PLANTED = {"Intercept": 28.0, "a": 2.0, "b": 1.5, "c": 0.8, "a:b": 1.0, "a^2": -1.2, "b^2": -0.7, "c^2": 0.5}
+
+
+def test_response_surface_recovers_planted_quadratic_coefficients_exactly_without_noise():
+    law = PolynomialLaw.from_mapping(REGION, PLANTED)
+    rs = response_surface(factors_table(REGION), law, executor=SerialExecutor(), eliminate=False)
+    fitted = rs.actual_coefficients.set_index("term")["coefficient"]
+    planted = actual_coefficients(law.coefficient_table(), REGION).set_index("term")["coefficient"]
+    for term in planted.index:
+        assert fitted[term] == pytest.approx(planted[term], rel=1e-9, abs=1e-9)
+    for term in ["a:c", "b:c"]:
+        assert fitted[term] == pytest.approx(0.0, abs=1e-8)
+
+
+def test_response_surface_with_noise_brackets_planted_coefficients_and_drops_absent_terms():
+    law = PolynomialLaw.from_mapping(REGION, PLANTED, noise_sd=0.15)
+    rs = response_surface(factors_table(REGION), law, replicates=2, seed=11, executor=SerialExecutor())
+    c = rs.coefficients.set_index("term")
+    for term, value in PLANTED.items():
+        assert c.loc[term, "ci_low_95"] <= value <= c.loc[term, "ci_high_95"], term
+    assert set(rs.elimination["removed"]) <= {"a:c", "b:c"}
+    pe = rs.anova.set_index("source").loc["Pure Error"]
+    assert pe["df"] == 17 + 4  # 17 design points twice, plus the 4 extra centre replicates
+    assert np.sqrt(pe["mean_sq"]) == pytest.approx(0.15, rel=0.35)  # the noise band
+
+
+def full_law(noise_sd=0.1):
+    return PolynomialLaw.from_mapping(
+        FACTORS, {"Intercept": 30.0, "mu_s": 3.0, "e_pp": -1.5, "mu_r_wall": 2.0, "mu_s^2": -0.8,
+                  "mu_r_wall^2": -0.5, "mu_s:mu_r_wall": 0.3}, noise_sd=noise_sd, response="angle_deg")
+
+
+def test_calibration_reaches_the_target_and_verifies_within_the_noise_band():
+    law = full_law()
+    cal = calibrate(FACTORS, law, target=31.5, seed=2, executor=SerialExecutor())
+    assert set(cal.ascent.region["name"]) == {"mu_s", "e_pp", "mu_r_wall"}
+    chosen = cal.optimum.chosen
+    assert chosen["predicted"].iloc[0] == pytest.approx(31.5, abs=1e-6)
+    point = chosen[["mu_s", "e_pp", "mu_r_wall"]].assign(**dict(zip(cal.ascent.held["name"], cal.ascent.held["value"])))
+    assert law.mean(point)[0] == pytest.approx(31.5, abs=0.15)  # the true law agrees at the chosen point
+    v = cal.verification.summary.iloc[0]
+    assert v["relative_error_percent"] < 1.0
+    assert abs(v["mean"] - law.mean(point)[0]) < 3 * 0.1 / np.sqrt(3)  # replicates scatter by the planted noise
+    assert v["band_high"] - v["band_low"] == pytest.approx(4 * v["sd"])
+    assert cal.optimum.extent["share_of_range"].max() > 0.5  # one angle does not pin three parameters
+
+
+def test_process_and_dask_executors_give_the_serial_results():
+    pytest.importorskip("distributed")
+    from distributed import Client, LocalCluster
+
+    law = screening_law()
+    serial = screening(FACTORS, law, seed=1, executor=SerialExecutor()).runs
+    calls = []
+    procs = screening(FACTORS, law, seed=1, executor=ProcessExecutor(max_workers=2, progress=lambda d, t: calls.append((d, t)))).runs
+    pd.testing.assert_frame_equal(procs, serial)
+    assert calls[-1] == (12, 12) and len(calls) == 12
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None) as cluster, \
+            Client(cluster) as client:
+        dask = screening(FACTORS, law, seed=1, executor=DaskExecutor(client)).runs
+    pd.testing.assert_frame_equal(dask, serial)
+
+
+def test_simulate_output_is_checked():
+    bad = lambda runs: pd.Series([np.nan], name="angle")
+    with pytest.raises(ValueError, match="non-finite"):
+        screening(FACTORS, bad, executor=SerialExecutor())
