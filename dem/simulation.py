@@ -142,6 +142,10 @@ class Simulation:
             nl.out_tj = np.zeros((cap, 3))
             nl.out_c = np.zeros((cap, 2))
             nl.touching = np.zeros(cap, dtype=np.uint8)
+        # "touching" everywhere: the first force pass clears the history of every entry that is
+        # not in contact, so no stale history survives a rebuild (flags then track contacts)
+        nl.touching[:] = 1
+        self.wall_touching = np.ones(self.wall_hist.shape[0], dtype=np.uint8)
         self.nlist = nl
         self._x_ref = s.x.copy()
 
@@ -180,7 +184,7 @@ class Simulation:
                     self.table, self.model.rolling_code, self.dt, nl.out_f, nl.out_ti, nl.out_tj, nl.out_c, nl.touching)
         gather_walls_kick(s.x, s.v, s.w, s.f, s.t, s.radius, s.mass, s.moment, s.material, s.locked,
                           nl.start, nl.rev_start, nl.rev_k, nl.out_f, nl.out_ti, nl.out_tj, nl.out_c, nl.touching,
-                          wl.kind, wl.geom, wl.vel, wl.mat, self.wall_hist,
+                          wl.kind, wl.geom, wl.vel, wl.mat, self.wall_hist, self.wall_touching,
                           self.table, self.model.rolling_code, self.dt, self.gravity)
         self.step_count += 1
         self.time += self.dt

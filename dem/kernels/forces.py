@@ -32,9 +32,10 @@ def pair_forces(x, v, w, f, t, radius, mass, moment, material, nb_start, nb_j, h
             d2 = rx * rx + ry * ry + rz * rz
             rsum = radius[i] + radius[j]
             if d2 >= rsum * rsum or d2 == 0.0:
-                touching[k] = 0
-                for c in range(6):
-                    hist[k, c] = 0.0
+                if touching[k]:  # the contact just ended: its history goes
+                    touching[k] = 0
+                    for c in range(6):
+                        hist[k, c] = 0.0
                 continue
             touching[k] = 1
             d = math.sqrt(d2)
@@ -106,7 +107,7 @@ def _wall_contact(i, wk, x, radius, wall_kind, wall_geom):
 @njit(cache=True, parallel=True)
 def gather_walls_kick(x, v, w, f, t, radius, mass, moment, material, locked,
                       nb_start, rev_start, rev_k, out_f, out_ti, out_tj, out_c, touching,
-                      wall_kind, wall_geom, wall_vel, wall_mat, wall_hist,
+                      wall_kind, wall_geom, wall_vel, wall_mat, wall_hist, wall_touching,
                       table, rolling, dt, gravity):
     n = x.shape[0]
     nw = wall_kind.shape[0]
@@ -144,9 +145,12 @@ def gather_walls_kick(x, v, w, f, t, radius, mass, moment, material, locked,
             delta, nx, ny, nz = _wall_contact(i, wk, x, radius, wall_kind, wall_geom)
             hk = i * nw + wk
             if delta <= 0.0:
-                for c in range(6):
-                    wall_hist[hk, c] = 0.0
+                if wall_touching[hk]:  # the contact just ended: its history goes
+                    wall_touching[hk] = 0
+                    for c in range(6):
+                        wall_hist[hk, c] = 0.0
                 continue
+            wall_touching[hk] = 1
             a_i = radius[i] - delta
             vx = pvx - wall_vel[wk, 0] - a_i * (pwy * nz - pwz * ny)
             vy = pvy - wall_vel[wk, 1] - a_i * (pwz * nx - pwx * nz)

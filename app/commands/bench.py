@@ -1,0 +1,47 @@
+"""`reposelab bench`: engine throughput on a dense pile, or a whole angle-of-repose test."""
+from __future__ import annotations
+
+import json
+import time
+
+from app.commands.pile import add_material_arguments, materials_from_args, seed_radius_m
+from dem.bench import bench_pile
+from dem.contact import ContactModel
+from dem.rigs.lifting_cylinder import LiftingCylinderTest
+from dem.simulation import set_threads
+
+NAME = "bench"
+HELP = "measure engine speed: `bench pile` (dense settled pile) or `bench aor` (whole lifting-cylinder test)"
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("what", choices=["pile", "aor"], help="pile: dense settled pile; aor: the whole angle-of-repose test")
+    parser.add_argument("--n", type=int, default=20000, help="number of spheres")
+    parser.add_argument("--steps", type=int, default=2000, help="timed steps (pile)")
+    parser.add_argument("--threads", type=int, default=None, help="numba threads (default: all cores)")
+    parser.add_argument("--seed", type=int, default=0)
+    add_material_arguments(parser)
+    parser.add_argument("--json", action="store_true")
+
+
+def run(args) -> int:
+    materials = materials_from_args(args)
+    model = ContactModel(rolling=args.rolling)
+    radius = seed_radius_m(args.material)
+    if args.what == "pile":
+        out = bench_pile(materials, args.n, args.steps, args.threads, radius, model).to_json()
+    else:
+        threads = set_threads(args.threads)
+        t0 = time.perf_counter()
+        test = LiftingCylinderTest(materials, model, n_particles=args.n, seed=args.seed, radius_m=radius)
+        setup = time.perf_counter() - t0
+        result = test.run()
+        out = {"n": result.n_particles, "steps": result.steps, "threads": threads, "sim_time_s": result.sim_time_s,
+               "wall_time_s": result.wall_time_s, "setup_s": setup,
+               "particle_steps_per_s": result.n_particles * result.steps / result.wall_time_s,
+               "angle_of_repose_deg": result.angle_of_repose_deg, "rolling_model": args.rolling}
+    if args.json:
+        print(json.dumps(out, indent=2))
+    else:
+        print(", ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in out.items()))
+    return 0

@@ -1,0 +1,80 @@
+"""`reposelab pile`: run the lifting-cylinder angle-of-repose test headless."""
+from __future__ import annotations
+
+import json
+
+from app.io import write_snapshot
+from dem.contact import ROLLING_MODELS, ContactModel
+from dem.materials import DEFAULT_MATERIAL_CARD, load_card_table, load_material_card
+from dem.rigs.lifting_cylinder import LiftingCylinderGeometry, LiftingCylinderTest
+from dem.simulation import set_threads
+
+NAME = "pile"
+HELP = "run the lifting-cylinder angle-of-repose test and print the measured angle"
+
+
+def add_material_arguments(parser) -> None:
+    parser.add_argument("--material", default=str(DEFAULT_MATERIAL_CARD), help="material card (TOML); default: Longgu 31")
+    parser.add_argument("--contact-set", default="calibrated", help="table of pair parameters in the card (default: calibrated)")
+    parser.add_argument("--set", dest="assignments", action="append", default=[], metavar="PAIR.PARAM=VALUE",
+                        help="override a pair parameter, e.g. seed-steel.rolling_friction=0.09 (repeatable)")
+    parser.add_argument("--rolling", choices=list(ROLLING_MODELS), default="edem", help="rolling-resistance model")
+
+
+def materials_from_args(args):
+    materials = load_material_card(args.material, args.contact_set)
+    for assignment in args.assignments:
+        materials = materials.with_assignment(assignment)
+    materials.validate()
+    return materials
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument("--component", default="seed", help="particle material (seed; clusters and stalks come with clumps)")
+    parser.add_argument("--n", type=int, default=4000, help="number of particles")
+    parser.add_argument("--seed", type=int, default=0, help="random seed of the fill")
+    add_material_arguments(parser)
+    d = LiftingCylinderGeometry()
+    parser.add_argument("--cylinder-diameter-mm", type=float, default=d.cylinder_inner_diameter_m * 1e3)
+    parser.add_argument("--cylinder-height-mm", type=float, default=d.cylinder_height_m * 1e3)
+    parser.add_argument("--fill-top-mm", type=float, default=d.fill_top_m * 1e3, help="top of the insertion region")
+    parser.add_argument("--fill-time-s", type=float, default=d.fill_time_s)
+    parser.add_argument("--lift-speed-m-s", type=float, default=d.lift_speed_m_s)
+    parser.add_argument("--lift-height-mm", type=float, default=d.lift_height_m * 1e3)
+    parser.add_argument("--rest-max-s", type=float, default=d.rest_max_s)
+    parser.add_argument("--radius-sd-mm", type=float, default=0.0, help="spread of seed radii (normal, clipped at +-50%%)")
+    parser.add_argument("--dt-fraction", type=float, default=0.2, help="timestep as a fraction of the Rayleigh time")
+    parser.add_argument("--threads", type=int, default=None)
+    parser.add_argument("--snapshot", default=None, help="write the final pile (.vtk, .ply or .npz)")
+    parser.add_argument("--json", action="store_true", help="print the result as JSON")
+
+
+def geometry_from_args(args) -> LiftingCylinderGeometry:
+    return LiftingCylinderGeometry(
+        cylinder_inner_diameter_m=args.cylinder_diameter_mm * 1e-3, cylinder_height_m=args.cylinder_height_mm * 1e-3,
+        fill_top_m=args.fill_top_mm * 1e-3, fill_time_s=args.fill_time_s, lift_speed_m_s=args.lift_speed_m_s,
+        lift_height_m=args.lift_height_mm * 1e-3, rest_max_s=args.rest_max_s)
+
+
+def seed_radius_m(card_path) -> float:
+    return float(load_card_table(card_path)["shape"]["seed"]["model_radius_m"]["value"])
+
+
+def run(args) -> int:
+    set_threads(args.threads)
+    materials = materials_from_args(args)
+    test = LiftingCylinderTest(materials, ContactModel(rolling=args.rolling), n_particles=args.n, seed=args.seed,
+                               component=args.component, radius_m=seed_radius_m(args.material),
+                               radius_sd_m=args.radius_sd_mm * 1e-3, geometry=geometry_from_args(args),
+                               dt_fraction=args.dt_fraction)
+    result = test.run()
+    if args.snapshot:
+        write_snapshot(args.snapshot, result.positions_m, result.radii_m)
+    if args.json:
+        print(json.dumps(result.to_json(), indent=2))
+    else:
+        sides = ", ".join("-" if a is None else f"{a:.1f}" for a in result.to_json()["angles_by_side_deg"])
+        print(f"angle of repose {result.angle_of_repose_deg:.2f} deg (sides: {sides}); "
+              f"{result.n_particles} particles, {result.steps} steps, {result.sim_time_s:.2f} s simulated "
+              f"in {result.wall_time_s:.1f} s")
+    return 0

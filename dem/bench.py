@@ -1,0 +1,64 @@
+"""Throughput benchmarks of the engine (speed is measured here, never in tests)."""
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from dem.contact import ContactModel
+from dem.materials import MaterialSet
+from dem.simulation import Simulation, set_threads
+from dem.state import spheres
+from dem.walls import Plane
+
+
+@dataclass
+class BenchResult:
+    n: int
+    steps: int
+    threads: int
+    wall_time_s: float
+    particle_steps_per_s: float
+    contacts_per_particle: float
+    neighbour_builds: int
+    compile_and_settle_s: float
+    rolling_model: str
+
+    def to_json(self) -> dict:
+        return asdict(self)
+
+
+def dense_pile(materials: MaterialSet, n: int, radius_m: float, component: str = "seed", seed: int = 0):
+    """n spheres on a jittered simple-cubic lattice at contact spacing in a walled square box:
+    under gravity every sphere touches its lattice neighbours (a dense, settled packing)."""
+    side = max(2, int(round(n ** (1 / 3) * 1.0)))
+    nz = int(np.ceil(n / side**2))
+    a = 2.0 * radius_m * 0.999
+    idx = np.arange(side * side * nz)[:n]
+    x = np.column_stack([idx % side, (idx // side) % side, idx // (side * side)]).astype(np.float64) * a + radius_m
+    rng = np.random.default_rng(seed)
+    x[:, :2] += rng.uniform(-0.01, 0.01, (n, 2)) * radius_m
+    length = side * a + 0.002 * radius_m
+    walls = [Plane([0, 0, 0], [0, 0, 1]), Plane([0, 0, 0], [1, 0, 0]), Plane([0, 0, 0], [0, 1, 0]),
+             Plane([length, 0, 0], [-1, 0, 0]), Plane([0, length, 0], [0, -1, 0])]
+    mat = materials.material(component)
+    return spheres(x, radius_m, mat.density_kg_m3, materials.index(component)), walls
+
+
+def bench_pile(materials: MaterialSet, n: int, steps: int, threads: int | None, radius_m: float,
+               model: ContactModel = ContactModel(), settle_steps: int = 500) -> BenchResult:
+    threads = set_threads(threads)
+    state, walls = dense_pile(materials, n, radius_m)
+    t0 = time.perf_counter()
+    sim = Simulation(state, materials, model, walls=walls)
+    sim.run(settle_steps)  # compiles (or loads the cache) and lets the packing settle
+    t1 = time.perf_counter()
+    builds = sim.nlist.builds
+    start = time.perf_counter()
+    sim.run(steps)
+    wall = time.perf_counter() - start
+    touching = float(np.count_nonzero(sim.nlist.touching[: sim.nlist.partner.shape[0]]))
+    return BenchResult(n=n, steps=steps, threads=threads, wall_time_s=wall, particle_steps_per_s=n * steps / wall,
+                       contacts_per_particle=2.0 * touching / n, neighbour_builds=sim.nlist.builds - builds,
+                       compile_and_settle_s=t1 - t0, rolling_model=model.rolling)

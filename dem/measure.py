@@ -1,0 +1,89 @@
+"""Angle of repose read from a pile the way a photograph of its flank is read.
+
+For each of `n_sides` azimuthal sectors around the pile axis: bin the radius in bins one mean
+diameter wide, take the surface height of a bin as the highest sphere top (z + r) in it, find
+the pile's toe as the outer edge of the contiguous run of bins (from the axis outwards) whose
+surface stands at least `toe_height_diameters` diameters above the plate (this ignores a
+scattered monolayer of run-away particles), and fit a straight generatrix h = a + b r by least
+squares through the bins whose centres lie in [fit_lo, fit_hi] x toe radius. The side's angle
+is atan(-b). The pile's angle is the mean over sides; the spread over sides is reported too.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass
+class SideProfile:
+    azimuth_deg: float          # centre of the sector
+    radius_m: np.ndarray        # bin centres
+    height_m: np.ndarray        # surface height per bin (nan where empty)
+    toe_radius_m: float
+    fit_intercept_m: float
+    fit_slope: float
+    angle_deg: float
+
+
+@dataclass
+class PileAngle:
+    angle_deg: float                    # mean over sides
+    angles_by_side_deg: list[float]
+    sd_deg: float
+    cone_angle_deg: float               # atan(H / mean toe radius), a cross-check
+    height_m: float
+    toe_radius_m: float
+    sides: list[SideProfile] = field(repr=False, default_factory=list)
+
+
+def measure_pile_angle(x: np.ndarray, radius: np.ndarray, axis_xy=(0.0, 0.0), plate_z: float = 0.0,
+                       n_sides: int = 8, bin_diameters: float = 1.0, toe_height_diameters: float = 2.0,
+                       fit_lo: float = 0.2, fit_hi: float = 0.8) -> PileAngle:
+    if n_sides < 4:
+        raise ValueError(f"read the pile on at least 4 sides (got {n_sides})")
+    if not (0.0 <= fit_lo < fit_hi <= 1.0):
+        raise ValueError(f"fit window [{fit_lo}, {fit_hi}] must satisfy 0 <= lo < hi <= 1 (fractions of the toe radius)")
+    x = np.asarray(x, dtype=np.float64)
+    if x.shape[0] < 10:
+        raise ValueError("a pile needs at least 10 particles to read an angle")
+    d = 2.0 * float(np.mean(radius))
+    dr = bin_diameters * d
+    h_toe = plate_z + toe_height_diameters * d
+    rx, ry = x[:, 0] - axis_xy[0], x[:, 1] - axis_xy[1]
+    r = np.hypot(rx, ry)
+    phi = np.mod(np.arctan2(ry, rx), 2 * np.pi)
+    top = x[:, 2] + radius
+    n_bins = int(np.ceil((r.max() + dr) / dr))
+    sides = []
+    for s in range(n_sides):
+        in_side = (phi >= 2 * np.pi * s / n_sides) & (phi < 2 * np.pi * (s + 1) / n_sides)
+        bins = np.minimum((r[in_side] / dr).astype(np.int64), n_bins - 1)
+        height = np.full(n_bins, -np.inf)
+        np.maximum.at(height, bins, top[in_side])
+        height[~np.isfinite(height)] = np.nan
+        centres = (np.arange(n_bins) + 0.5) * dr
+        last = -1
+        for b in range(n_bins):
+            if np.isfinite(height[b]) and height[b] >= h_toe:
+                last = b
+            elif last >= 0 or b > 2:
+                break
+        toe = (last + 1) * dr
+        sel = (centres >= fit_lo * toe) & (centres <= fit_hi * toe) & np.isfinite(height)
+        if sel.sum() >= 2:
+            slope, intercept = np.polyfit(centres[sel], height[sel] - plate_z, 1)
+            angle = math.degrees(math.atan(-slope))
+        else:  # too flat or too small to fit a flank on this side
+            slope, intercept, angle = np.nan, np.nan, np.nan
+        sides.append(SideProfile(math.degrees(2 * np.pi * (s + 0.5) / n_sides), centres, height - plate_z,
+                                 toe, float(intercept), float(slope), angle))
+    angles = [sd.angle_deg for sd in sides]
+    toe_mean = float(np.mean([sd.toe_radius_m for sd in sides]))
+    height = float(top.max() - plate_z)
+    finite = [a for a in angles if np.isfinite(a)]
+    mean = float(np.mean(finite)) if finite else float("nan")
+    sd = float(np.std(finite, ddof=1)) if len(finite) > 1 else float("nan")
+    cone = math.degrees(math.atan(height / toe_mean)) if toe_mean > 0 else float("nan")
+    return PileAngle(mean, angles, sd, cone, height, toe_mean, sides)
