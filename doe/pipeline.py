@@ -164,6 +164,7 @@ def ascent(factors, effects: pd.DataFrame, simulate: Simulate, target: float,
            held: Mapping[str, float] | pd.DataFrame | None = None,
            step_sizes: Mapping[str, float] | None = None, base: Mapping[str, float] | None = None,
            n_steps: int = 5, direction: str = "ascent", moving: list[str] | None = None,
+           limits: Mapping[str, tuple[float, float]] | None = None,
            replicates: int = 1, response: str | None = None, seed: int = 0,
            calibration: str = "calibration", store: RunStore | None = None,
            executor: Executor | None = None) -> Ascent:
@@ -172,6 +173,8 @@ def ascent(factors, effects: pd.DataFrame, simulate: Simulate, target: float,
     effects: the screening effects table (term, coefficient, significant).
     moving: factors to move (default: the significant ones); the rest are held at `held`
         (default: the centre of their range).
+    limits: physical bounds per factor (e.g. friction >= 0, restitution <= 1): a path that leaves
+        them is refused, and the response-surface region is clipped to them.
     The response-surface region is the path step closest to the target +- one step.
     """
     fs = as_factors(factors)
@@ -193,6 +196,15 @@ def ascent(factors, effects: pd.DataFrame, simulate: Simulate, target: float,
     path = steepest_ascent_path(fs, coefficients, {k: v for k, v in held_values.items() if k not in coefficients},
                                 n_steps=n_steps, step_sizes=step_sizes, base=base, direction=direction)
     names = [f.name for f in fs]
+    limits = dict(limits or {})
+    unknown_limits = sorted(set(limits) - set(names))
+    if unknown_limits:
+        raise ValueError(f"limits for unknown factors {unknown_limits}; the factors are {names}")
+    for n, (lo, hi) in limits.items():
+        outside = path[(path[n] < lo - 1e-12) | (path[n] > hi + 1e-12)]
+        if not outside.empty:
+            raise ValueError(f"the path takes {n} outside its limits {lo:g}..{hi:g} at steps "
+                             f"{outside['step'].tolist()}; shorten the steps, move the base or use fewer steps")
     parts = []
     for r in range(1, replicates + 1):
         part = path.copy()
@@ -213,9 +225,13 @@ def ascent(factors, effects: pd.DataFrame, simulate: Simulate, target: float,
     best = summary.loc[[best_i]].reset_index(drop=True)
     step = {m: abs(float(path[m].iloc[1] - path[m].iloc[0])) for m in coefficients}
     by_name = {f.name: f for f in fs}
-    region = factors_table([Factor(name=m, low=float(np.round(best[m].iloc[0] - step[m], 12)),
-                                             high=float(np.round(best[m].iloc[0] + step[m], 12)),
-                                             unit=by_name[m].unit) for m in coefficients])
+    region_factors = []
+    for m in coefficients:
+        lo, hi = limits.get(m, (-np.inf, np.inf))
+        low = max(float(np.round(best[m].iloc[0] - step[m], 12)), lo)
+        high = min(float(np.round(best[m].iloc[0] + step[m], 12)), hi)
+        region_factors.append(Factor(name=m, low=low, high=high, unit=by_name[m].unit))
+    region = factors_table(region_factors)
     held_table = pd.DataFrame({"name": [n for n in names if n not in coefficients],
                                "value": [held_values[n] for n in names if n not in coefficients]})
     out = Ascent(runs=done, path=summary, best=best, region=region, held=held_table)
@@ -316,6 +332,7 @@ def verification(region: pd.DataFrame, point: pd.DataFrame, simulate: Simulate, 
 def calibrate(factors, simulate: Simulate, target: float,
               step_sizes: Mapping[str, float] | None = None,
               held: Mapping[str, float] | None = None, n_steps: int = 5, pb_runs: int | None = None,
+              limits: Mapping[str, tuple[float, float]] | None = None,
               replicates: int = 1, verification_replicates: int = 3, alpha: float = 0.05,
               rule: str = "nearest_centre", response: str | None = None, seed: int = 0,
               calibration: str = "calibration", store: RunStore | None = None,
@@ -330,7 +347,7 @@ def calibrate(factors, simulate: Simulate, target: float,
     y = _pick_response(s.runs, ["std_order", "replicate", "seed"] + [f.name for f in as_factors(factors)], response)
     direction = "ascent" if float(s.runs[y].mean()) < target else "descent"
     a = ascent(factors, s.effects, simulate, target, held=held, step_sizes=step_sizes, n_steps=n_steps,
-               direction=direction, replicates=replicates, **common)
+               direction=direction, limits=limits, replicates=replicates, **common)
     rs = response_surface(a.region, simulate, held=a.held, replicates=replicates, alpha=alpha, **common)
     opt = optimum(rs.reduced_coefficients, a.region, target, rule=rule, calibration=calibration, store=store)
     v = verification(a.region, opt.chosen, simulate, target, held=a.held, replicates=verification_replicates,

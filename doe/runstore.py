@@ -103,7 +103,7 @@ class RunStore:
     def __enter__(self):
         return self
 
-    def __exit__(self, *exc):
+    def __exit__(self, exc_type, exc, traceback):
         self.close()
 
     # runs -----------------------------------------------------------------------------------

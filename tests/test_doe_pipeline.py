@@ -98,3 +98,20 @@ def test_simulate_output_is_checked():
     bad = lambda runs: pd.Series([np.nan], name="angle")
     with pytest.raises(ValueError, match="non-finite"):
         screening(FACTORS, bad, executor=SerialExecutor())
+
+
+def test_ascent_respects_physical_limits():
+    from doe.pipeline import ascent
+
+    fs = [Factor("mu_r", 0.0, 0.08), Factor("e", 0.3, 0.5)]
+    law = PolynomialLaw.from_mapping(fs, {"Intercept": 25.0, "mu_r": 4.0}, response="angle_deg")
+    effects = pd.DataFrame({"term": ["mu_r", "e"], "coefficient": [4.0, 0.0], "significant": [True, False]})
+    a = ascent(fs, effects, law, target=21.5, step_sizes={"mu_r": 0.02}, limits={"mu_r": (0.0, 1.0)},
+               executor=SerialExecutor())
+    # the path starts at the low end (0.0 -> 21.0 deg, then 23.0 deg): the first step is the best, so the
+    # region best +- one step is clipped at mu_r = 0
+    assert a.best["mu_r"].iloc[0] == pytest.approx(0.0)
+    assert a.region.set_index("name").loc["mu_r", ["low", "high"]].tolist() == pytest.approx([0.0, 0.02])
+    with pytest.raises(ValueError, match="outside its limits"):
+        ascent(fs, effects, law, target=30.0, step_sizes={"mu_r": 0.05}, limits={"mu_r": (0.0, 0.1)},
+               executor=SerialExecutor())
