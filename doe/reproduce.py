@@ -192,7 +192,10 @@ def _eq8_checks(fixed_bbd: pd.DataFrame, claims) -> dict:
     coded_opt = {f.name: float(np.round(f.to_coded(opt[f.name]), 9)) for f in fs}
     design_rows = [int(i) for i, r in fixed_bbd.iterrows()
                    if all(abs(r[n] - coded_opt[n]) < 1e-9 for n in names)]
+    dd = float(fit.coefficients.set_index("term").loc["D:E", "coefficient"])
     return {
+        "interaction_naming": (f"Table 13 prints ED and Eq. (8) DE: the same term (D:E); its coded coefficient "
+                               f"{dd:+.4g} gives {float(fitted['D:E']):+.6g} in actual units, the printed sign"),
         "coefficients": rows,
         "all_printed_terms_match_full_model": bool(all(r["agrees"] for r in rows)),
         "terms_missing_from_eq8": missing,
@@ -255,8 +258,10 @@ def _anomalies(r: dict) -> list[str]:
         out.append(line)
         if "corrected" in s:
             c = s["corrected"]
+            single = [e for e in s["consistent_edits"] if e["kind"] != "swap"]
+            note = "" if single else " (no single design or response cell does: the responses are consistent)"
             out.append(f"{table}: the edit '{c['edit']}' restores the standard design and reproduces "
-                       f"{c['printed_cells_reproduced']} of {c['printed_cells']} printed numbers of {anova}")
+                       f"{c['printed_cells_reproduced']} of {c['printed_cells']} printed numbers of {anova}{note}")
     for row in r["factor_labels"]["labels"]:
         if not row["within_table7_range_of_same_label"]:
             out.append(f"Tables 10–13 label {row['label']}: its levels ({row['table10_range'][0]:g}–{row['table10_range'][1]:g}) "
@@ -330,14 +335,15 @@ def format_reproduction(r: dict) -> str:
         lines.append("")
     e = r["equation_8"]
     lines.append("Eq. (8) against the fitted full quadratic in actual units:")
+    lines.append("  " + e["interaction_naming"])
     for c in e["coefficients"]:
-        lines.append(f"  {c['term']:<10} printed {c['printed']:>11}  fitted {c['fitted_full_model']:>12.6g}  "
+        lines.append(f"  {c['term']:<10} printed {c['printed']:>11}  fitted {c['fitted_full_model']:>14.10g}  "
                      f"{'ok' if c['agrees'] else 'DIFFERS'}")
     for t in e["terms_missing_from_eq8"]:
-        lines.append(f"  {t['term']:<10} not printed          fitted {t['fitted_full_model']:>12.6g}")
+        lines.append(f"  {t['term']:<10} not printed          fitted {t['fitted_full_model']:>14.10g}")
     p = e["prediction_at_optimum"]
     lines.append("  Eq. (8)'s terms refitted (what it should print): " + " ".join(
-        f"{c['coefficient']:+.6g}" + ("" if c["term"] == "Intercept" else "·" + c["term"].replace(":", ""))
+        f"{c['coefficient']:+.8g}" + ("" if c["term"] == "Intercept" else "·" + c["term"].replace(":", ""))
         for c in e["eq8_terms_refitted_actual"]))
     lines.append(f"  at {p['point']}: Eq. (8) as printed {p['eq8_as_printed']:.4f}°, full model {p['full_model']:.4f}°, "
                  f"Eq. (8)'s terms refitted {p['eq8_terms_refitted']:.4f}°, printed {p['printed']}°")
