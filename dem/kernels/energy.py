@@ -9,7 +9,7 @@ from dem.contact import P_ESTAR
 from dem.kernels.forces import _wall_contact
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def hertz_elastic_energy(x, radius, material, nb_start, nb_j, table,
                          wall_kind, wall_geom, wall_mat):
     """Sum of 8/15 E* sqrt(R*) delta^2.5 over touching pairs and wall contacts, J."""

@@ -19,7 +19,7 @@ WALL_PLANE, WALL_CYLINDER = 0, 1
 #                    cylinder -> base centre (0:3), unit axis (3:6), radius (6), length (7)
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, nogil=True)
 def pair_forces(x, v, w, f, t, radius, mass, moment, material, nb_start, nb_j, hist,
                 table, rolling, dt, out_f, out_ti, out_tj, out_c, touching):
     n = x.shape[0]
@@ -104,7 +104,7 @@ def _wall_contact(i, wk, x, radius, wall_kind, wall_geom):
     return radius[i] - dist, ex / dist, ey / dist, ez / dist
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, nogil=True)
 def gather_walls_kick(x, v, w, f, t, radius, mass, moment, material, locked,
                       nb_start, rev_start, rev_k, out_f, out_ti, out_tj, out_c, touching,
                       wall_kind, wall_geom, wall_vel, wall_mat, wall_hist, wall_touching,
@@ -196,7 +196,7 @@ def gather_walls_kick(x, v, w, f, t, radius, mass, moment, material, locked,
             w[i, 2] += hr * tz
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, nogil=True)
 def kick_drift(x, v, w, f, t, mass, moment, locked, x_ref, dt, half_skin):
     """First half kick and drift; returns how many particles moved > skin/2 since the list."""
     n = x.shape[0]

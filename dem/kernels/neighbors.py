@@ -12,7 +12,7 @@ import numpy as np
 from numba import njit, prange
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def cell_grid(x, cell_size, max_cells):
     """Grid origin, dims and cell size over the particles' bounding box (cells capped)."""
     lo = np.empty(3)
@@ -32,7 +32,7 @@ def cell_grid(x, cell_size, max_cells):
     return lo, dims, h
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def sort_by_cell(x, lo, dims, h):
     """Counting sort by cell: returns (order, cell_start) with particles of cell c at
     order[cell_start[c]:cell_start[c+1]]."""
@@ -57,7 +57,7 @@ def sort_by_cell(x, lo, dims, h):
     return order, start
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, nogil=True)
 def _pair_pass(x, radius, ids, lo, dims, h, cell_start, skin, nb_start, nb_j, counting):
     n = x.shape[0]
     counts = np.zeros(n, dtype=np.int64)
@@ -95,7 +95,7 @@ def _pair_pass(x, radius, ids, lo, dims, h, cell_start, skin, nb_start, nb_j, co
     return counts
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def build_half_list(x, radius, ids, lo, dims, h, cell_start, skin):
     """Half Verlet list (CSR) of pairs closer than r_i + r_j + skin; x must be cell-sorted."""
     n = x.shape[0]
@@ -109,7 +109,7 @@ def build_half_list(x, radius, ids, lo, dims, h, cell_start, skin):
     return nb_start, nb_j
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def build_reverse(n, nb_start, nb_j):
     """For each particle, the flat list entries in which it is the partner."""
     rev_start = np.zeros(n + 1, dtype=np.int64)
@@ -127,7 +127,7 @@ def build_reverse(n, nb_start, nb_j):
     return rev_start, rev_k
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, nogil=True)
 def match_history(ids, nb_start, nb_j, old_ids, old_start, old_j, old_hist, new_hist):
     """Copy each pair's history from the old list by (owner id, partner id).
 
