@@ -14,7 +14,7 @@ from typing import Mapping
 import numpy as np
 import pandas as pd
 
-from doe.anova import Fit, fit_model
+from doe.anova import fit_model
 from doe.ascent import steepest_ascent_path
 from doe.box_behnken import box_behnken
 from doe.central_composite import central_composite
