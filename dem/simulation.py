@@ -2,11 +2,13 @@
 
 One step, always in this order:
   1. kick_drift       v += dt/2 a, w += dt/2 alpha, x += dt v   (velocity Verlet, first half)
+     body_kick_drift  the same for clumps (NO_SQUISH rotation); their sphere rows are placed
   2. walls advance    moving walls translate by their velocity times dt
   3. rebuild?         when a particle moved more than skin/2 since the last list: sort by cell,
                       rebuild the half list, match history by particle id
   4. pair_forces      every listed pair's contact (history updated in place)
   5. gather_walls_kick  per particle: sum pair results, walls, gravity; second half kick
+     body_gather_kick   per clump: sum its spheres' forces and torques, gravity; second half kick
   6. observers        read-only callbacks `(step, state)` every `every` steps
 """
 from __future__ import annotations
@@ -22,7 +24,10 @@ import numpy as np
 from dem.contact import ContactModel, build_pair_table
 from dem.kernels.energy import hertz_elastic_energy
 from dem.kernels.forces import gather_walls_kick, kick_drift, pair_forces
-from dem.kernels.neighbors import build_half_list, build_reverse, cell_grid, match_history, sort_by_cell
+from dem.clumps import Bodies
+from dem.kernels.neighbors import (body_rows_csr, build_half_list, build_reverse, cell_grid, match_history,
+                                   sort_by_cell)
+from dem.kernels.rigid import body_gather_kick, body_kick_drift
 from dem.materials import MaterialSet
 from dem.state import State
 from dem.timestep import check_timestep, critical_rayleigh_time
@@ -66,9 +71,13 @@ class Simulation:
     def __init__(self, state: State, materials: MaterialSet, model: ContactModel = ContactModel(),
                  walls=(), gravity=(0.0, 0.0, -9.81), dt: float | None = None,
                  dt_fraction: float = 0.2, skin: float | None = None,
-                 max_speed_m_s: float = 50.0, divergence_check_every: int = 200):
+                 max_speed_m_s: float = 50.0, divergence_check_every: int = 200, bodies: Bodies | None = None):
         if state.n == 0:
             raise ValueError("the simulation needs at least one particle")
+        n_bodies = int(state.body.max()) + 1 if state.n else 0
+        if n_bodies > 0 and (bodies is None or bodies.n != n_bodies):
+            raise ValueError(f"the state has spheres of {n_bodies} clumps: pass their Bodies (dem.clumps.clump_state)")
+        self.bodies = bodies if bodies is not None else _no_bodies()
         materials.validate()
         self.materials = materials
         self.model = model
@@ -125,7 +134,8 @@ class Simulation:
         old = self.nlist
         s.permute(order)
         self.wall_hist = np.ascontiguousarray(self.wall_hist.reshape(s.n, nw, HIST_WIDTH)[order].reshape(-1, HIST_WIDTH))
-        start, partner = build_half_list(s.x, s.radius, s.ids, lo, dims, h, cell_start, self.skin)
+        start, partner = build_half_list(s.x, s.radius, s.ids, s.body, lo, dims, h, cell_start, self.skin)
+        self._body_start, self._body_rows = body_rows_csr(s.body, self.bodies.n)
         rev_start, rev_k = build_reverse(s.n, start, partner)
         m = partner.shape[0]
         hist = np.zeros((m, HIST_WIDTH))
@@ -173,8 +183,11 @@ class Simulation:
         self._observers.append(_Observer(callback, int(every)))
 
     def step(self) -> None:
-        s, nl, wl = self.state, self.nlist, self.walls
-        moved = kick_drift(s.x, s.v, s.w, s.f, s.t, s.mass, s.moment, s.locked, self._x_ref, self.dt, 0.5 * self.skin)
+        s, nl, wl, b = self.state, self.nlist, self.walls, self.bodies
+        moved = kick_drift(s.x, s.v, s.w, s.f, s.t, s.mass, s.moment, s.locked, s.body, self._x_ref, self.dt, 0.5 * self.skin)
+        if b.n:
+            moved += body_kick_drift(b.x, b.v, b.L, b.q, b.f, b.t, b.mass, b.inertia, self.dt, self._body_start,
+                                     self._body_rows, s.offset, s.x, s.v, s.w, self._x_ref, 0.5 * self.skin)
         if len(wl):
             wl.advance(self.dt)
         if moved:
@@ -182,10 +195,13 @@ class Simulation:
             nl = self.nlist
         pair_forces(s.x, s.v, s.w, s.f, s.t, s.radius, s.mass, s.moment, s.material, nl.start, nl.partner, nl.hist,
                     self.table, self.model.rolling_code, self.dt, nl.out_f, nl.out_ti, nl.out_tj, nl.out_c, nl.touching)
-        gather_walls_kick(s.x, s.v, s.w, s.f, s.t, s.radius, s.mass, s.moment, s.material, s.locked,
+        gather_walls_kick(s.x, s.v, s.w, s.f, s.t, s.radius, s.mass, s.moment, s.material, s.locked, s.body,
                           nl.start, nl.rev_start, nl.rev_k, nl.out_f, nl.out_ti, nl.out_tj, nl.out_c, nl.touching,
                           wl.kind, wl.geom, wl.vel, wl.mat, self.wall_hist, self.wall_touching,
                           self.table, self.model.rolling_code, self.dt, self.gravity)
+        if b.n:
+            body_gather_kick(b.x, b.v, b.L, b.q, b.f, b.t, b.mass, b.inertia, self.dt, self.gravity, self._body_start,
+                             self._body_rows, s.offset, s.x, s.v, s.w, s.f, s.t)
         self.step_count += 1
         self.time += self.dt
         for ob in self._observers:
@@ -204,13 +220,14 @@ class Simulation:
 
     def _snapshot(self):
         nl = self.nlist
-        return (self.state.copy(), self.wall_hist.copy(), self.walls.geom.copy(), self.step_count, self.time,
-                NeighbourList(nl.start, nl.partner, nl.rev_start, nl.rev_k, nl.hist.copy(), nl.ids, nl.builds,
-                              out_f=np.zeros((0, 3))))
+        return (self.state.copy(), self.bodies.copy(), self.wall_hist.copy(), self.walls.geom.copy(), self.step_count,
+                self.time, NeighbourList(nl.start, nl.partner, nl.rev_start, nl.rev_k, nl.hist.copy(), nl.ids, nl.builds,
+                                         out_f=np.zeros((0, 3))))
 
     def _restore(self, snap) -> None:
-        state, wall_hist, wall_geom, step, time, nlist = snap
-        self.state, self.wall_hist, self.step_count, self.time, self.nlist = state.copy(), wall_hist.copy(), step, time, nlist
+        state, bodies, wall_hist, wall_geom, step, time, nlist = snap
+        self.state, self.bodies, self.wall_hist = state.copy(), bodies.copy(), wall_hist.copy()
+        self.step_count, self.time, self.nlist = step, time, nlist
         self.walls.geom[:] = wall_geom
         self._rebuild()
 
@@ -244,6 +261,8 @@ class Simulation:
         s = self.state
         if not (np.isfinite(s.x).all() and np.isfinite(s.v).all() and np.isfinite(s.w).all()):
             return "positions or velocities became NaN/inf"
+        if self.bodies.n and not (np.isfinite(self.bodies.x).all() and np.isfinite(self.bodies.L).all()):
+            return "clump positions or momenta became NaN/inf"
         vmax = float(np.sqrt((s.v**2).sum(axis=1).max()))
         if vmax > self.max_speed_m_s:
             return f"a particle reached {vmax:.3g} m/s, beyond the bound {self.max_speed_m_s} m/s"
@@ -258,7 +277,13 @@ class Simulation:
 
     def potential_energy(self) -> float:
         """Gravitational potential energy relative to the origin, J."""
-        return float(-np.sum(self.state.mass * (self.state.x @ self.gravity)))
+        s, b = self.state, self.bodies
+        free = s.body < 0
+        return float(-np.sum(s.mass[free] * (s.x[free] @ self.gravity)) - np.sum(b.mass * (b.x @ self.gravity)))
+
+    def kinetic_energy(self) -> float:
+        """Kinetic energy of free spheres and clumps, J."""
+        return self.state.kinetic_energy() + (self.bodies.kinetic_energy() if self.bodies.n else 0.0)
 
     # ---- save / load ---------------------------------------------------------------------
     def save(self, path: str | Path) -> None:
@@ -266,6 +291,7 @@ class Simulation:
         s, nl = self.state, self.nlist
         np.savez_compressed(
             path, **{f"state_{k}": v for k, v in s.as_arrays().items()},
+            **{f"bodies_{k}": v for k, v in self.bodies.as_arrays().items()},
             nl_start=nl.start, nl_partner=nl.partner, nl_hist=nl.hist, wall_hist=self.wall_hist,
             wall_geom=self.walls.geom, wall_vel=self.walls.vel, step=self.step_count, time=self.time, dt=self.dt)
 
@@ -276,6 +302,7 @@ class Simulation:
         if data["wall_geom"].shape != self.walls.geom.shape:
             raise ValueError(f"{path} holds {data['wall_geom'].shape[0]} walls; this simulation has {len(self.walls)}")
         self.state = s
+        self.bodies = Bodies(**{k[len("bodies_"):]: data[k].copy() for k in data.files if k.startswith("bodies_")})
         self.walls.geom[:] = data["wall_geom"]
         self.walls.vel[:] = data["wall_vel"]
         self.step_count = int(data["step"])
@@ -294,3 +321,9 @@ def set_threads(threads: int | None) -> int:
             raise ValueError(f"threads must lie in 1..{numba.config.NUMBA_NUM_THREADS}")
         numba.set_num_threads(int(threads))
     return numba.get_num_threads()
+
+
+def _no_bodies() -> Bodies:
+    z3 = np.zeros((0, 3))
+    return Bodies(x=z3, v=z3.copy(), L=z3.copy(), q=np.zeros((0, 4)), f=z3.copy(), t=z3.copy(),
+                  mass=np.zeros(0), inertia=z3.copy(), template=np.zeros(0, dtype=np.int64))

@@ -1,8 +1,9 @@
 """Particle state as plain float64 arrays (SI units), one row per sphere.
 
-Spheres are the fast path: each sphere is its own rigid body. Rigid multi-sphere clumps are
-added as a body layer above these sphere rows (`body` maps a sphere to its body) without
-changing the sphere arrays the contact kernels read.
+Spheres are the fast path: each free sphere (body = -1) is its own rigid body. Spheres of a
+rigid multi-sphere clump carry the index of their body (dem/clumps.py holds the body arrays)
+and their centre in the body frame (`offset`); the contact kernels read the same sphere rows
+either way, and the body layer sets those rows from the bodies each step.
 """
 from __future__ import annotations
 
@@ -24,6 +25,8 @@ class State:
     material: np.ndarray  # (n,) int64, row of the pair table
     ids: np.ndarray       # (n,) int64, stable id: history is keyed by it, never by row
     locked: np.ndarray    # (n,) uint8, 1 = rotation held at zero (e.g. a sliding-block test)
+    body: np.ndarray      # (n,) int64, clump index, -1 for a free sphere
+    offset: np.ndarray    # (n,3) m, sphere centre in its clump's body frame (0 for free spheres)
 
     @property
     def n(self) -> int:
@@ -38,9 +41,10 @@ class State:
             setattr(self, f.name, np.ascontiguousarray(getattr(self, f.name)[order]))
 
     def kinetic_energy(self) -> float:
-        """Translational + rotational kinetic energy, J."""
-        return float(0.5 * np.sum(self.mass * np.sum(self.v**2, axis=1))
-                     + 0.5 * np.sum(self.moment * np.sum(self.w**2, axis=1)))
+        """Translational + rotational kinetic energy of the free spheres, J (clumps: Bodies)."""
+        free = self.body < 0
+        return float(0.5 * np.sum(self.mass[free] * np.sum(self.v[free]**2, axis=1))
+                     + 0.5 * np.sum(self.moment[free] * np.sum(self.w[free]**2, axis=1)))
 
     def as_arrays(self) -> dict[str, np.ndarray]:
         return {f.name: getattr(self, f.name) for f in fields(self)}
@@ -65,4 +69,4 @@ def spheres(x, radius, density_kg_m3, material, v=None, ids=None) -> State:
     ids = np.arange(n, dtype=np.int64) if ids is None else np.asarray(ids, dtype=np.int64).copy()
     return State(x=x, v=vel, w=np.zeros((n, 3)), f=np.zeros((n, 3)), t=np.zeros((n, 3)),
                  radius=radius, mass=mass, moment=moment, material=material, ids=ids,
-                 locked=np.zeros(n, dtype=np.uint8))
+                 locked=np.zeros(n, dtype=np.uint8), body=np.full(n, -1, dtype=np.int64), offset=np.zeros((n, 3)))

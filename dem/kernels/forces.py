@@ -105,16 +105,17 @@ def _wall_contact(i, wk, x, radius, wall_kind, wall_geom):
 
 
 @njit(cache=True, parallel=True, nogil=True)
-def gather_walls_kick(x, v, w, f, t, radius, mass, moment, material, locked,
+def gather_walls_kick(x, v, w, f, t, radius, mass, moment, material, locked, body,
                       nb_start, rev_start, rev_k, out_f, out_ti, out_tj, out_c, touching,
                       wall_kind, wall_geom, wall_vel, wall_mat, wall_hist, wall_touching,
                       table, rolling, dt, gravity):
     n = x.shape[0]
     nw = wall_kind.shape[0]
     for i in prange(n):
-        fx = mass[i] * gravity[0]
-        fy = mass[i] * gravity[1]
-        fz = mass[i] * gravity[2]
+        free = body[i] < 0  # a clump sphere's gravity and kick belong to its body
+        fx = mass[i] * gravity[0] if free else 0.0
+        fy = mass[i] * gravity[1] if free else 0.0
+        fz = mass[i] * gravity[2] if free else 0.0
         tx = ty = tz = 0.0
         c_roll = 0.0
         for k in range(nb_start[i], nb_start[i + 1]):
@@ -167,7 +168,7 @@ def gather_walls_kick(x, v, w, f, t, radius, mass, moment, material, locked,
             ty += tiy
             tz += tiz
             c_roll += ci
-        if rolling == ROLL_EDEM and c_roll > 0.0:
+        if rolling == ROLL_EDEM and c_roll > 0.0 and free:
             wm = math.sqrt(w[i, 0] ** 2 + w[i, 1] ** 2 + w[i, 2] ** 2)
             if wm > 0.0:
                 # never more than stops the spin in one step (else it flips every step)
@@ -183,6 +184,8 @@ def gather_walls_kick(x, v, w, f, t, radius, mass, moment, material, locked,
         t[i, 0] = tx
         t[i, 1] = ty
         t[i, 2] = tz
+        if not free:
+            continue
         h = 0.5 * dt / mass[i]
         v[i, 0] += h * fx
         v[i, 1] += h * fy
@@ -197,12 +200,15 @@ def gather_walls_kick(x, v, w, f, t, radius, mass, moment, material, locked,
 
 
 @njit(cache=True, parallel=True, nogil=True)
-def kick_drift(x, v, w, f, t, mass, moment, locked, x_ref, dt, half_skin):
-    """First half kick and drift; returns how many particles moved > skin/2 since the list."""
+def kick_drift(x, v, w, f, t, mass, moment, locked, body, x_ref, dt, half_skin):
+    """First half kick and drift of the free spheres (clump spheres follow their bodies);
+    returns how many moved > skin/2 since the list was built."""
     n = x.shape[0]
     moved = 0
     lim2 = half_skin * half_skin
     for i in prange(n):
+        if body[i] >= 0:
+            continue
         h = 0.5 * dt / mass[i]
         v[i, 0] += h * f[i, 0]
         v[i, 1] += h * f[i, 1]

@@ -58,7 +58,7 @@ def sort_by_cell(x, lo, dims, h):
 
 
 @njit(cache=True, parallel=True, nogil=True)
-def _pair_pass(x, radius, ids, lo, dims, h, cell_start, skin, nb_start, nb_j, counting):
+def _pair_pass(x, radius, ids, body, lo, dims, h, cell_start, skin, nb_start, nb_j, counting):
     n = x.shape[0]
     counts = np.zeros(n, dtype=np.int64)
     for i in prange(n):
@@ -81,7 +81,7 @@ def _pair_pass(x, radius, ids, lo, dims, h, cell_start, skin, nb_start, nb_j, co
                         continue
                     cell = (z * dims[1] + y) * dims[0] + xx
                     for j in range(cell_start[cell], cell_start[cell + 1]):
-                        if ids[j] <= ids[i]:
+                        if ids[j] <= ids[i] or (body[i] >= 0 and body[j] == body[i]):
                             continue
                         rx = x[i, 0] - x[j, 0]
                         ry = x[i, 1] - x[j, 1]
@@ -96,16 +96,17 @@ def _pair_pass(x, radius, ids, lo, dims, h, cell_start, skin, nb_start, nb_j, co
 
 
 @njit(cache=True, nogil=True)
-def build_half_list(x, radius, ids, lo, dims, h, cell_start, skin):
-    """Half Verlet list (CSR) of pairs closer than r_i + r_j + skin; x must be cell-sorted."""
+def build_half_list(x, radius, ids, body, lo, dims, h, cell_start, skin):
+    """Half Verlet list (CSR) of pairs closer than r_i + r_j + skin, spheres of one clump
+    excluded; x must be cell-sorted."""
     n = x.shape[0]
     dummy = np.empty(0, dtype=np.int64)
-    counts = _pair_pass(x, radius, ids, lo, dims, h, cell_start, skin, dummy, dummy, True)
+    counts = _pair_pass(x, radius, ids, body, lo, dims, h, cell_start, skin, dummy, dummy, True)
     nb_start = np.zeros(n + 1, dtype=np.int64)
     for i in range(n):
         nb_start[i + 1] = nb_start[i] + counts[i]
     nb_j = np.empty(nb_start[n], dtype=np.int64)
-    _pair_pass(x, radius, ids, lo, dims, h, cell_start, skin, nb_start, nb_j, False)
+    _pair_pass(x, radius, ids, body, lo, dims, h, cell_start, skin, nb_start, nb_j, False)
     return nb_start, nb_j
 
 
@@ -155,3 +156,21 @@ def match_history(ids, nb_start, nb_j, old_ids, old_start, old_j, old_hist, new_
                     for c in range(width):
                         new_hist[k, c] = old_hist[ko, c]
                     break
+
+
+@njit(cache=True, nogil=True)
+def body_rows_csr(body, n_bodies):
+    """For each clump, the sphere rows that belong to it (rows move with every sort)."""
+    start = np.zeros(n_bodies + 1, dtype=np.int64)
+    for i in range(body.shape[0]):
+        if body[i] >= 0:
+            start[body[i] + 1] += 1
+    for b in range(n_bodies):
+        start[b + 1] += start[b]
+    fill = start[:-1].copy()
+    rows = np.empty(start[n_bodies], dtype=np.int64)
+    for i in range(body.shape[0]):
+        if body[i] >= 0:
+            rows[fill[body[i]]] = i
+            fill[body[i]] += 1
+    return start, rows

@@ -1,0 +1,130 @@
+"""Rigid multi-sphere clumps: velocity Verlet for bodies with NO_SQUISH rotation.
+
+A body carries its centre of mass X, velocity V, world-frame angular momentum L, orientation q
+(unit quaternion w,x,y,z mapping body to world) and principal moments I (body frame = principal
+axes). The drift splits the free-rotor motion into exact rotations about the principal axes,
+axis 3 (h/2), 2 (h/2), 1 (h), 2 (h/2), 3 (h/2) (Miller et al., J. Chem. Phys. 116, 8649, 2002,
+'NO_SQUISH'): symplectic and time reversible, it keeps |L| exactly and the energy to second order.
+Component spheres are then placed from the body (x = X + R offset, v = V + w x r, w), so the
+contact kernels treat them as ordinary spheres; their forces are summed back per body.
+"""
+from __future__ import annotations
+
+import math
+
+from numba import njit, prange
+
+
+@njit(cache=True, inline="always")
+def rotate(qw, qx, qy, qz, vx, vy, vz):
+    """R(q) v for a unit quaternion."""
+    # t = 2 q_vec x v ; v' = v + qw t + q_vec x t
+    tx = 2.0 * (qy * vz - qz * vy)
+    ty = 2.0 * (qz * vx - qx * vz)
+    tz = 2.0 * (qx * vy - qy * vx)
+    return (vx + qw * tx + (qy * tz - qz * ty),
+            vy + qw * ty + (qz * tx - qx * tz),
+            vz + qw * tz + (qx * ty - qy * tx))
+
+
+@njit(cache=True, inline="always")
+def _free_rotation(q, b, p, axis, inertia, h):
+    """Rotate body b by its own principal `axis` for time h; p is its body-frame momentum."""
+    theta = h * p[axis] / inertia[b, axis]
+    c, s = math.cos(0.5 * theta), math.sin(0.5 * theta)
+    qw, qx, qy, qz = q[b, 0], q[b, 1], q[b, 2], q[b, 3]
+    # q <- q (x) (c, s e_axis)
+    if axis == 0:
+        q[b, 0], q[b, 1], q[b, 2], q[b, 3] = qw * c - qx * s, qx * c + qw * s, qy * c + qz * s, qz * c - qy * s
+    elif axis == 1:
+        q[b, 0], q[b, 1], q[b, 2], q[b, 3] = qw * c - qy * s, qx * c - qz * s, qy * c + qw * s, qz * c + qx * s
+    else:
+        q[b, 0], q[b, 1], q[b, 2], q[b, 3] = qw * c - qz * s, qx * c + qy * s, qy * c - qx * s, qz * c + qw * s
+    # body components of the fixed world L turn the other way: p <- R_axis(theta)^T p
+    ct, st = math.cos(theta), math.sin(theta)
+    a1, a2 = (axis + 1) % 3, (axis + 2) % 3
+    u, w = p[a1], p[a2]
+    p[a1] = ct * u + st * w
+    p[a2] = -st * u + ct * w
+
+
+@njit(cache=True, inline="always")
+def _place_spheres(b, X, V, L, q, inertia, body_start, body_rows, offset, x, v, w):
+    """Body-frame momentum -> world angular velocity; set the body's sphere rows."""
+    qw, qx, qy, qz = q[b, 0], q[b, 1], q[b, 2], q[b, 3]
+    # p = R^T L (rotate by the conjugate)
+    px, py, pz = rotate(qw, -qx, -qy, -qz, L[b, 0], L[b, 1], L[b, 2])
+    wx, wy, wz = rotate(qw, qx, qy, qz, px / inertia[b, 0], py / inertia[b, 1], pz / inertia[b, 2])
+    for r in range(body_start[b], body_start[b + 1]):
+        s = body_rows[r]
+        ox, oy, oz = rotate(qw, qx, qy, qz, offset[s, 0], offset[s, 1], offset[s, 2])
+        x[s, 0] = X[b, 0] + ox
+        x[s, 1] = X[b, 1] + oy
+        x[s, 2] = X[b, 2] + oz
+        v[s, 0] = V[b, 0] + wy * oz - wz * oy
+        v[s, 1] = V[b, 1] + wz * ox - wx * oz
+        v[s, 2] = V[b, 2] + wx * oy - wy * ox
+        w[s, 0] = wx
+        w[s, 1] = wy
+        w[s, 2] = wz
+
+
+@njit(cache=True, parallel=True, nogil=True)
+def body_kick_drift(X, V, L, q, F, T, mass, inertia, dt, body_start, body_rows, offset, x, v, w,
+                    x_ref, half_skin):
+    """First half kick and drift of every body; returns how many spheres moved > skin/2."""
+    nb = X.shape[0]
+    moved = 0
+    lim2 = half_skin * half_skin
+    for b in prange(nb):
+        h = 0.5 * dt / mass[b]
+        for d in range(3):
+            V[b, d] += h * F[b, d]
+            L[b, d] += 0.5 * dt * T[b, d]
+            X[b, d] += dt * V[b, d]
+        p = rotate(q[b, 0], -q[b, 1], -q[b, 2], -q[b, 3], L[b, 0], L[b, 1], L[b, 2])
+        pb = [p[0], p[1], p[2]]
+        _free_rotation(q, b, pb, 2, inertia, 0.5 * dt)
+        _free_rotation(q, b, pb, 1, inertia, 0.5 * dt)
+        _free_rotation(q, b, pb, 0, inertia, dt)
+        _free_rotation(q, b, pb, 1, inertia, 0.5 * dt)
+        _free_rotation(q, b, pb, 2, inertia, 0.5 * dt)
+        norm = math.sqrt(q[b, 0] ** 2 + q[b, 1] ** 2 + q[b, 2] ** 2 + q[b, 3] ** 2)
+        for d in range(4):
+            q[b, d] /= norm
+        _place_spheres(b, X, V, L, q, inertia, body_start, body_rows, offset, x, v, w)
+        for r in range(body_start[b], body_start[b + 1]):
+            s = body_rows[r]
+            dx = x[s, 0] - x_ref[s, 0]
+            dy = x[s, 1] - x_ref[s, 1]
+            dz = x[s, 2] - x_ref[s, 2]
+            if dx * dx + dy * dy + dz * dz > lim2:
+                moved += 1
+    return moved
+
+
+@njit(cache=True, parallel=True, nogil=True)
+def body_gather_kick(X, V, L, q, F, T, mass, inertia, dt, gravity, body_start, body_rows, offset,
+                     x, v, w, f, t):
+    """Sum the component spheres' forces and torques about the centre of mass (plus gravity),
+    second half kick, and refresh the sphere velocities."""
+    nb = X.shape[0]
+    for b in prange(nb):
+        fx, fy, fz = mass[b] * gravity[0], mass[b] * gravity[1], mass[b] * gravity[2]
+        tx = ty = tz = 0.0
+        for r in range(body_start[b], body_start[b + 1]):
+            s = body_rows[r]
+            rx, ry, rz = x[s, 0] - X[b, 0], x[s, 1] - X[b, 1], x[s, 2] - X[b, 2]
+            fx += f[s, 0]
+            fy += f[s, 1]
+            fz += f[s, 2]
+            tx += t[s, 0] + ry * f[s, 2] - rz * f[s, 1]
+            ty += t[s, 1] + rz * f[s, 0] - rx * f[s, 2]
+            tz += t[s, 2] + rx * f[s, 1] - ry * f[s, 0]
+        F[b, 0], F[b, 1], F[b, 2] = fx, fy, fz
+        T[b, 0], T[b, 1], T[b, 2] = tx, ty, tz
+        h = 0.5 * dt / mass[b]
+        for d in range(3):
+            V[b, d] += h * F[b, d]
+            L[b, d] += 0.5 * dt * T[b, d]
+        _place_spheres(b, X, V, L, q, inertia, body_start, body_rows, offset, x, v, w)
