@@ -33,6 +33,7 @@ import trimesh
 from shapes.distance import MeshDistance
 
 MAX_GRID_CELLS = 200
+COUNT_SAMPLES_PER_RADIUS = 8
 
 
 @dataclass(frozen=True)
@@ -111,22 +112,37 @@ def auto_fill(
 # ---------------------------------------------------------------------------------------
 # kernels: grid index g = (i*n + j)*n + k
 # ---------------------------------------------------------------------------------------
+@numba.njit(cache=True, inline="always")
+def _start(centre, reach_cells, stride):
+    """First index >= max(centre - reach, 0) on the lattice centre + m * stride."""
+    lo = max(centre - reach_cells, 0)
+    return centre - ((centre - lo) // stride) * stride
+
+
 @numba.njit(cache=True)
 def _ball(g, reach, n, hx, hy, hz, target, covered, mult, mode):
     """Over target cells within `reach` of cell g: mode 0 counts uncovered ones, 1 marks them
-    covered (multiplicity +1), 2 says whether all have multiplicity >= 2, 3 decrements."""
+    covered (multiplicity +1), 2 says whether all have multiplicity >= 2, 3 decrements.
+    Mode 0 only ranks candidates, so in a big ball it counts every s-th cell per axis and
+    scales by s^3 (at most ~COUNT_SAMPLES_PER_RADIUS cells per radius): the cost of a count
+    stays bounded however fine the grid; marking and clean-up visit every cell."""
     i0, j0, k0 = g // (n * n), (g // n) % n, g % n
     ri, rj, rk = int(reach / hx), int(reach / hy), int(reach / hz)
+    si = sj = sk = 1
+    if mode == 0:
+        si = max(1, ri // COUNT_SAMPLES_PER_RADIUS)
+        sj = max(1, rj // COUNT_SAMPLES_PER_RADIUS)
+        sk = max(1, rk // COUNT_SAMPLES_PER_RADIUS)
     r2 = reach * reach
     count = 0
-    for i in range(max(i0 - ri, 0), min(i0 + ri + 1, n)):
+    for i in range(_start(i0, ri, si), min(i0 + ri + 1, n), si):
         dx2 = ((i - i0) * hx) ** 2
-        for j in range(max(j0 - rj, 0), min(j0 + rj + 1, n)):
+        for j in range(_start(j0, rj, sj), min(j0 + rj + 1, n), sj):
             dxy2 = dx2 + ((j - j0) * hy) ** 2
             if dxy2 > r2:
                 continue
             base = (i * n + j) * n
-            for k in range(max(k0 - rk, 0), min(k0 + rk + 1, n)):
+            for k in range(_start(k0, rk, sk), min(k0 + rk + 1, n), sk):
                 if dxy2 + ((k - k0) * hz) ** 2 > r2:
                     continue
                 q = base + k
@@ -145,7 +161,7 @@ def _ball(g, reach, n, hx, hy, hz, target, covered, mult, mode):
                         return 0
                 else:
                     mult[q] -= 1
-    return 1 if mode == 2 else count
+    return 1 if mode == 2 else count * si * sj * sk
 
 
 @numba.njit(cache=True)

@@ -13,8 +13,10 @@ Where caps overlap, the correction  sum(caps) - union(caps)  is integrated in po
 coordinates around c_i: along each ray the radial integrals of t^2, t^3, t^4 are exact and only
 the direction integral is a product Gauss-Legendre (cos theta) x trapezoid (phi) rule. The
 correction is supported only on the directions where caps overlap, so its quadrature error is
-a small fraction of a small term; it is estimated by repeating the rule at half resolution and
-reported as `relative_error_estimate` (tests bound it below 1e-4 for the filled templates).
+a small fraction of a small term; where the caps remove most of a ball, the piece itself is
+integrated instead (per sphere, whichever changes less when the rule is halved). That change,
+summed, is reported as `relative_error_estimate`: in the tests the actual error stayed below
+3x the estimate, and below 1e-3 (typically 1e-4) for every filled cluster template.
 """
 from __future__ import annotations
 
