@@ -11,7 +11,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import trimesh
 
-from shapes.union import DEFAULT_POLAR_NODES, inertia_from_second_moment, union_moments
+from shapes.union import inertia_from_second_moment, union_moments
 
 
 @dataclass(frozen=True)
@@ -79,7 +79,7 @@ class ParticleTemplate:
         density_kg_m3: float,
         mesh: trimesh.Trimesh | None = None,
         build: dict | None = None,
-        polar_nodes: int = DEFAULT_POLAR_NODES,
+        polar_nodes: int | None = None,
     ) -> "ParticleTemplate":
         """Template from spheres (and optionally their mesh) given in any frame; both are moved
         into the principal body frame."""

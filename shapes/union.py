@@ -26,7 +26,9 @@ import numba
 import numpy as np
 from scipy.spatial import cKDTree
 
-DEFAULT_POLAR_NODES = 48  # 2*48^2 = 4608 directions per sphere with overlapping caps
+MIN_POLAR_NODES = 48  # 2*48^2 = 4608 directions per sphere with overlapping caps, at least
+MAX_POLAR_NODES = 256
+RAY_CAP_BUDGET = 4e7  # rays x caps per rule when polar_nodes is automatic (~0.1 s)
 
 
 @dataclass(frozen=True)
@@ -260,11 +262,13 @@ def _about_centroid(vol, m1, m2, c):
     return total, centroid, 0.5 * (second + second.T)
 
 
-def union_moments(centres_m: np.ndarray, radii_m: np.ndarray, polar_nodes: int = DEFAULT_POLAR_NODES) -> UnionMoments:
+def union_moments(centres_m: np.ndarray, radii_m: np.ndarray, polar_nodes: int | None = None) -> UnionMoments:
     """Volume, centroid and second-moment tensor of the union of spheres (unit density).
 
     Exact for one or two spheres and whenever no two caps of one ball overlap (e.g. a straight
     chain); otherwise the overlap correction uses 2*polar_nodes^2 directions per sphere.
+    polar_nodes None: as many as a fixed work budget allows (few spheres get a finer rule),
+    between MIN_POLAR_NODES and MAX_POLAR_NODES.
     """
     centres = np.asarray(centres_m, dtype=float)
     radii = np.asarray(radii_m, dtype=float)
@@ -276,7 +280,7 @@ def union_moments(centres_m: np.ndarray, radii_m: np.ndarray, polar_nodes: int =
         raise ValueError("sphere centres and radii must be finite numbers")
     if np.any(radii <= 0.0):
         raise ValueError(f"sphere radii must be positive; smallest is {radii.min():g} m")
-    if polar_nodes < 4:
+    if polar_nodes is not None and polar_nodes < 4:
         raise ValueError(f"polar_nodes must be at least 4, got {polar_nodes}")
 
     # work in units of the largest radius about the mean centre: well-scaled numbers
@@ -299,6 +303,9 @@ def union_moments(centres_m: np.ndarray, radii_m: np.ndarray, polar_nodes: int =
     exact = not needs.any()
     err = 0.0
     if not exact:
+        if polar_nodes is None:
+            work = max(float(np.diff(ptr)[needs].sum()), 1.0)
+            polar_nodes = int(np.clip(np.sqrt(RAY_CAP_BUDGET / (2.0 * work)), MIN_POLAR_NODES, MAX_POLAR_NODES))
         rot = _random_rotations(len(r))
         runs = []
         for n in (polar_nodes, max(2, polar_nodes // 2)):
