@@ -40,7 +40,9 @@ class PileAngle:
 
 def measure_pile_angle(x: np.ndarray, radius: np.ndarray, axis_xy=(0.0, 0.0), plate_z: float = 0.0,
                        n_sides: int = 8, bin_diameters: float = 1.0, toe_height_diameters: float = 2.0,
-                       fit_lo: float = 0.2, fit_hi: float = 0.8) -> PileAngle:
+                       fit_lo: float = 0.2, fit_hi: float = 0.8, bin_m: float | None = None) -> PileAngle:
+    """`bin_m`: the particle diameter that sets the bin width and toe height (default: the
+    mean sphere diameter; pass the particles' mean size for clumps)."""
     if n_sides < 4:
         raise ValueError(f"read the pile on at least 4 sides (got {n_sides})")
     if not (0.0 <= fit_lo < fit_hi <= 1.0):
@@ -48,7 +50,7 @@ def measure_pile_angle(x: np.ndarray, radius: np.ndarray, axis_xy=(0.0, 0.0), pl
     x = np.asarray(x, dtype=np.float64)
     if x.shape[0] < 10:
         raise ValueError("a pile needs at least 10 particles to read an angle")
-    d = 2.0 * float(np.mean(radius))
+    d = 2.0 * float(np.mean(radius)) if bin_m is None else float(bin_m)
     dr = bin_diameters * d
     h_toe = plate_z + toe_height_diameters * d
     rx, ry = x[:, 0] - axis_xy[0], x[:, 1] - axis_xy[1]

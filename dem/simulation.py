@@ -27,6 +27,7 @@ from dem.kernels.forces import gather_walls_kick, kick_drift, pair_forces
 from dem.clumps import Bodies
 from dem.kernels.neighbors import (body_rows_csr, build_half_list, build_reverse, cell_grid, match_history,
                                    sort_by_cell)
+from dem.kernels.mesh import build_candidates, match_candidate_history, mesh_forces
 from dem.kernels.rigid import body_gather_kick, body_kick_drift
 from dem.materials import MaterialSet
 from dem.state import State
@@ -112,7 +113,7 @@ class Simulation:
         used = sorted(set(int(m) for m in np.unique(self.state.material)))
         if max(used) >= len(names) or min(used) < 0:
             raise ValueError(f"particle material index out of range 0..{len(names) - 1}")
-        wall_mats = sorted(set(int(m) for m in self.walls.mat))
+        wall_mats = sorted(set(int(m) for m in self.walls.mat) | set(int(m) for m in self.walls.mesh_mat))
         for a in used:
             for b in used + wall_mats:
                 if self.table[a, b, 0] == 0.0:
@@ -136,6 +137,7 @@ class Simulation:
         self.wall_hist = np.ascontiguousarray(self.wall_hist.reshape(s.n, nw, HIST_WIDTH)[order].reshape(-1, HIST_WIDTH))
         start, partner = build_half_list(s.x, s.radius, s.ids, s.body, lo, dims, h, cell_start, self.skin)
         self._body_start, self._body_rows = body_rows_csr(s.body, self.bodies.n)
+        self._rebuild_mesh_candidates(old)
         rev_start, rev_k = build_reverse(s.n, start, partner)
         m = partner.shape[0]
         hist = np.zeros((m, HIST_WIDTH))
@@ -158,6 +160,20 @@ class Simulation:
         self.wall_touching = np.ones(self.wall_hist.shape[0], dtype=np.uint8)
         self.nlist = nl
         self._x_ref = s.x.copy()
+
+    def _rebuild_mesh_candidates(self, old) -> None:
+        s, wl = self.state, self.walls
+        if not wl.tri.shape[0]:
+            self._mesh_out = (np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0))
+            return
+        start, tri = build_candidates(s.x, s.radius, wl.tri, self.skin)
+        hist = np.zeros((tri.shape[0], HIST_WIDTH))
+        previous = getattr(self, "_mesh_cand", None)
+        if previous is not None and old is not None:
+            match_candidate_history(s.ids, start, tri, old.ids, previous[0], previous[1], previous[2], hist)
+        self._mesh_cand = (start, tri, hist)
+        self._mesh_out = (np.zeros((s.n, 3)), np.zeros((s.n, 3)), np.zeros(s.n))
+        wl.mesh_travel = 0.0
 
     def rebuild_neighbours(self) -> None:
         """Force a neighbour-list rebuild (with spatial re-sort); history is kept by id."""
@@ -188,16 +204,21 @@ class Simulation:
         if b.n:
             moved += body_kick_drift(b.x, b.v, b.L, b.q, b.f, b.t, b.mass, b.inertia, self.dt, self._body_start,
                                      self._body_rows, s.offset, s.x, s.v, s.w, self._x_ref, 0.5 * self.skin)
-        if len(wl):
+        if len(wl) or wl.meshes:
             wl.advance(self.dt)
-        if moved:
+        if moved or wl.mesh_travel > 0.5 * self.skin:
             self._rebuild()
             nl = self.nlist
         pair_forces(s.x, s.v, s.w, s.f, s.t, s.radius, s.mass, s.moment, s.material, nl.start, nl.partner, nl.hist,
                     self.table, self.model.rolling_code, self.dt, nl.out_f, nl.out_ti, nl.out_tj, nl.out_c, nl.touching)
+        mf, mt, mc = self._mesh_out
+        if wl.tri.shape[0]:
+            cs, ct, ch = self._mesh_cand
+            mesh_forces(s.x, s.v, s.w, s.f, s.t, s.radius, s.mass, s.moment, s.material, cs, ct, ch, wl.tri,
+                        wl.tri_mesh, wl.mesh_vel, wl.mesh_mat, self.table, self.model.rolling_code, self.dt, mf, mt, mc)
         gather_walls_kick(s.x, s.v, s.w, s.f, s.t, s.radius, s.mass, s.moment, s.material, s.locked, s.body,
                           nl.start, nl.rev_start, nl.rev_k, nl.out_f, nl.out_ti, nl.out_tj, nl.out_c, nl.touching,
-                          wl.kind, wl.geom, wl.vel, wl.mat, self.wall_hist, self.wall_touching,
+                          wl.kind, wl.geom, wl.vel, wl.mat, self.wall_hist, self.wall_touching, mf, mt, mc,
                           self.table, self.model.rolling_code, self.dt, self.gravity)
         if b.n:
             body_gather_kick(b.x, b.v, b.L, b.q, b.f, b.t, b.mass, b.inertia, self.dt, self.gravity, self._body_start,

@@ -108,7 +108,7 @@ def _wall_contact(i, wk, x, radius, wall_kind, wall_geom):
 def gather_walls_kick(x, v, w, f, t, radius, mass, moment, material, locked, body,
                       nb_start, rev_start, rev_k, out_f, out_ti, out_tj, out_c, touching,
                       wall_kind, wall_geom, wall_vel, wall_mat, wall_hist, wall_touching,
-                      table, rolling, dt, gravity):
+                      mesh_f, mesh_t, mesh_c, table, rolling, dt, gravity):
     n = x.shape[0]
     nw = wall_kind.shape[0]
     for i in prange(n):
@@ -168,6 +168,14 @@ def gather_walls_kick(x, v, w, f, t, radius, mass, moment, material, locked, bod
             ty += tiy
             tz += tiz
             c_roll += ci
+        if mesh_f.shape[0]:  # triangle-mesh contacts, summed per particle by mesh_forces
+            fx += mesh_f[i, 0]
+            fy += mesh_f[i, 1]
+            fz += mesh_f[i, 2]
+            tx += mesh_t[i, 0]
+            ty += mesh_t[i, 1]
+            tz += mesh_t[i, 2]
+            c_roll += mesh_c[i]
         if rolling == ROLL_EDEM and c_roll > 0.0 and free:
             wm = math.sqrt(w[i, 0] ** 2 + w[i, 1] ** 2 + w[i, 2] ** 2)
             if wm > 0.0:

@@ -13,11 +13,13 @@ from __future__ import annotations
 
 import math
 import time
+import types
 from dataclasses import asdict, dataclass, field
 from typing import Callable
 
 import numpy as np
 
+from dem.clumps import merge_states, random_quaternions, clump_state
 from dem.contact import ContactModel
 from dem.materials import MaterialSet
 from dem.measure import PileAngle, measure_pile_angle
@@ -86,30 +88,136 @@ def _finite_or_none(obj):
     return obj
 
 
-def lattice_fill(n: int, radius: np.ndarray, inner_radius_m: float, z_bottom_m: float, z_top_m: float,
-                 rng: np.random.Generator) -> np.ndarray:
-    """n non-overlapping centres inside a cylinder: a cubic lattice of spacing 2.1 r_max with
-    a jitter that keeps every gap open, filled from the bottom, in random lattice order."""
-    r_max = float(radius.max())
-    a = 2.1 * r_max
-    jitter = 0.04 * r_max
-    reach = inner_radius_m - r_max - jitter - 1e-6
-    if reach <= 0:
-        raise ValueError(f"particles of radius {r_max} m do not fit in a cylinder of radius {inner_radius_m} m")
-    k = int(reach / a)
-    gx, gy = np.meshgrid(np.arange(-k, k + 1) * a, np.arange(-k, k + 1) * a)
+def _cylinder_lattice(cell: float, inner_radius_m: float, extent: float, z0: float, n_cells: int, z_top: float):
+    """Lattice sites whose contents (reaching `extent` from the site) stay inside the cylinder."""
+    reach = inner_radius_m - extent - 1e-6
+    if reach < 0:
+        raise ValueError(f"particles of size {cell * 1e3:.2f} mm do not fit in a cylinder of radius "
+                         f"{inner_radius_m * 1e3:.2f} mm: use a wider cylinder")
+    k = int(reach / cell) + 1
+    gx, gy = np.meshgrid(np.arange(-k, k + 1) * cell, np.arange(-k, k + 1) * cell)
     ring = np.hypot(gx, gy) <= reach
     layer = np.column_stack([gx[ring], gy[ring]])
-    n_layers = int(math.ceil(n / len(layer)))
-    z0 = z_bottom_m + r_max + jitter
-    if z0 + (n_layers - 1) * a > z_top_m - r_max:
-        raise ValueError(f"{n} particles need {n_layers} lattice layers ({n_layers * a * 1e3:.0f} mm) but the fill "
-                         f"region is {(z_top_m - z_bottom_m) * 1e3:.0f} mm tall: use fewer particles or a taller cylinder")
-    pts = np.vstack([np.column_stack([layer, np.full(len(layer), z0 + i * a)]) for i in range(n_layers)])
-    # the lowest layers first, each shuffled, so the column is filled from the bottom
-    per = len(layer)
-    order = np.concatenate([rng.permutation(per) + i * per for i in range(n_layers)])[:n]
-    return pts[order] + rng.uniform(-jitter, jitter, (n, 3))
+    if len(layer) == 0:
+        raise ValueError("the cylinder is too narrow for one lattice cell: use a wider cylinder")
+    n_layers = int(math.ceil(n_cells / len(layer)))
+    if z0 + n_layers * cell > z_top:
+        raise ValueError(f"the particles need {n_layers} lattice layers ({n_layers * cell * 1e3:.0f} mm) above "
+                         f"{z0 * 1e3:.0f} mm but the fill region ends at {z_top * 1e3:.0f} mm: use fewer particles "
+                         "or a taller cylinder / fill top")
+    return np.vstack([np.column_stack([layer, np.full(len(layer), z0 + (i + 0.5) * cell)]) for i in range(n_layers)])
+
+
+def pack_cylinder(bounding_radii_m: np.ndarray, inner_radius_m: float, z_bottom_m: float, z_top_m: float,
+                  rng: np.random.Generator) -> np.ndarray:
+    """Non-overlapping centres for particles of the given bounding radii inside a cylinder.
+
+    Cubic lattice cells of 2.1 x the largest bounding radius, filled from the bottom in random
+    order: a large particle (bounding radius > half the largest) takes a cell; small ones share
+    cells on a sub-lattice. A small jitter keeps every gap open."""
+    r = np.asarray(bounding_radii_m, dtype=np.float64)
+    r_max = float(r.max())
+    cell = 2.1 * r_max
+    big = r > 0.5 * r_max
+    r_small = float(r[~big].max()) if (~big).any() else r_max
+    per_axis = max(1, int(cell / (2.1 * r_small)))
+    sub = cell / per_axis
+    n_big, n_small = int(big.sum()), int((~big).sum())
+    n_cells = n_big + int(math.ceil(n_small / per_axis**3))
+    extent = 1.02 * r_max
+    if n_small:  # sub-lattice sites reach towards the cell's corners
+        extent = max(extent, math.sqrt(2.0) * (0.5 * cell - 0.5 * sub) + 1.02 * r_small)
+    sites = _cylinder_lattice(cell, inner_radius_m, extent, z_bottom_m, n_cells, z_top_m)
+    # bottom layers first, random within each layer, cells shuffled between big and small
+    order = np.lexsort((rng.random(len(sites)), sites[:, 2]))[:n_cells]
+    owners = rng.permutation(np.r_[np.ones(n_big, bool), np.zeros(n_cells - n_big, bool)])
+    centres = np.empty((len(r), 3))
+    big_rows, small_rows = np.flatnonzero(big), np.flatnonzero(~big)
+    offsets = (np.stack(np.meshgrid(*[np.arange(per_axis)] * 3, indexing="ij"), -1).reshape(-1, 3) + 0.5) * sub - 0.5 * cell
+    small_sites = np.vstack([sites[c] + offsets for c in order[~owners]]) if n_small else np.zeros((0, 3))
+    centres[big_rows] = sites[order[owners]]
+    centres[small_rows] = small_sites[rng.permutation(len(small_sites))[:n_small]]
+    jitter = 0.02 * r
+    return centres + rng.uniform(-1, 1, centres.shape) * jitter[:, None]
+
+
+@dataclass
+class Pour:
+    """What is poured into the cylinder: per particle a template key and a scale factor, the
+    reference template of each key (a shapes.ParticleTemplate-like object) and its material.
+    One-sphere templates become free spheres (the fast path); others become rigid clumps."""
+
+    keys: np.ndarray
+    scales: np.ndarray
+    templates: dict
+    materials: dict
+
+    @classmethod
+    def spheres(cls, n: int, radius_m: float, component: str, density_kg_m3: float, radius_sd_m: float = 0.0,
+                rng: np.random.Generator | None = None) -> "Pour":
+        if radius_m is None or radius_m <= 0 or radius_sd_m < 0 or radius_sd_m > 0.3 * radius_m:
+            raise ValueError("give a particle radius > 0 (the seed's is in the material card, [shape.seed] "
+                             "model_radius_m) and a spread between 0 and 30% of it")
+        scales = np.ones(n)
+        if radius_sd_m > 0:
+            rng = rng or np.random.default_rng(0)
+            scales = np.clip(rng.normal(1.0, radius_sd_m / radius_m, n), 0.5, 1.5)
+        sphere = _sphere_template(radius_m, density_kg_m3)
+        return cls(np.array([component] * n), scales, {component: sphere}, {component: component})
+
+    @classmethod
+    def population(cls, population, templates: dict) -> "Pour":
+        """From shapes.sample_population: `templates` maps each key to its reference template."""
+        missing = set(population.keys) - set(templates)
+        if missing:
+            raise ValueError(f"no template given for {sorted(missing)}")
+        return cls(np.asarray(population.keys), np.asarray(population.scales, dtype=np.float64), dict(templates),
+                   {k: k.split("/")[0] for k in templates})
+
+    def bounding_radii(self) -> np.ndarray:
+        reach = {k: float(np.max(np.linalg.norm(t.centres_m, axis=1) + t.radii_m)) for k, t in self.templates.items()}
+        return np.array([reach[k] for k in self.keys]) * self.scales
+
+
+def _sphere_template(radius_m: float, density_kg_m3: float):
+    mass = density_kg_m3 * 4.0 / 3.0 * math.pi * radius_m**3
+    return types.SimpleNamespace(centres_m=np.zeros((1, 3)), radii_m=np.array([radius_m]), mass_kg=mass,
+                                 principal_moments_kg_m2=np.full(3, 0.4 * mass * radius_m**2),
+                                 density_kg_m3=density_kg_m3)
+
+
+def _scaled(t, s: float):
+    return types.SimpleNamespace(centres_m=t.centres_m * s, radii_m=t.radii_m * s, mass_kg=t.mass_kg * s**3,
+                                 principal_moments_kg_m2=np.asarray(t.principal_moments_kg_m2) * s**5)
+
+
+def build_particles(pour: Pour, materials: MaterialSet, centres: np.ndarray, rng: np.random.Generator):
+    """Sphere State (free spheres first, then clump spheres) and the clumps' Bodies."""
+    single = np.array([len(pour.templates[k].radii_m) == 1 and not np.any(pour.templates[k].centres_m) for k in pour.keys])
+    free_rows, clump_rows = np.flatnonzero(single), np.flatnonzero(~single)
+    radius = np.array([pour.templates[pour.keys[i]].radii_m[0] * pour.scales[i] for i in free_rows])
+    density = np.array([_density(pour.templates[pour.keys[i]]) for i in free_rows])
+    mat = np.array([materials.index(pour.materials[pour.keys[i]]) for i in free_rows], dtype=np.int64)
+    v = np.zeros((len(free_rows), 3))
+    v[:, 2] = -rng.uniform(0.0, 0.1, len(free_rows))
+    free = spheres(centres[free_rows], radius if len(radius) else 1.0, density if len(density) else 1.0,
+                   mat if len(mat) else 0, v=v) if len(free_rows) else None
+    if not len(clump_rows):
+        return free, None
+    scaled = [_scaled(pour.templates[pour.keys[i]], pour.scales[i]) for i in clump_rows]
+    cmat = np.array([materials.index(pour.materials[pour.keys[i]]) for i in clump_rows], dtype=np.int64)
+    vc = np.zeros((len(clump_rows), 3))
+    vc[:, 2] = -rng.uniform(0.0, 0.1, len(clump_rows))
+    clumped, bodies = clump_state(scaled, np.arange(len(scaled)), centres[clump_rows],
+                                  random_quaternions(len(scaled), rng), cmat, velocities=vc)
+    state = clumped if free is None else merge_states(free, clumped)
+    return state, bodies
+
+
+def _density(template) -> float:
+    if hasattr(template, "density_kg_m3"):
+        return float(template.density_kg_m3)
+    return float(template.mass_kg / (4.0 / 3.0 * math.pi * float(template.radii_m[0]) ** 3))
 
 
 class LiftingCylinderTest:
@@ -121,39 +229,40 @@ class LiftingCylinderTest:
     def __init__(self, materials: MaterialSet, model: ContactModel = ContactModel(), n_particles: int = 4000,
                  seed: int = 0, component: str = "seed", radius_m: float | None = None, radius_sd_m: float = 0.0,
                  geometry: LiftingCylinderGeometry = LiftingCylinderGeometry(), dt_fraction: float = 0.2,
-                 wall_material: str = "steel"):
+                 wall_material: str = "steel", pour: Pour | None = None):
+        """Seeds: n_particles spheres of radius_m (optionally spread by radius_sd_m) of `component`.
+        Anything else (clusters, stalks, mixtures): a `pour` (see Pour.population)."""
         geometry.validate()
-        if n_particles < 10:
-            raise ValueError(f"n_particles = {n_particles}: a pile needs at least 10 particles")
-        if radius_m is None:
-            raise ValueError("give the particle radius (the seed's model radius is in the material card, "
-                             "[shape.seed] model_radius_m)")
-        if radius_m <= 0 or radius_sd_m < 0 or radius_sd_m > 0.3 * radius_m:
-            raise ValueError("radius must be > 0 and its spread between 0 and 30% of it")
         self.materials, self.model, self.geometry = materials, model, geometry
-        self.seed, self.component = int(seed), component
+        self.seed = int(seed)
         rng = np.random.default_rng(seed)
-        radius = np.full(n_particles, radius_m)
-        if radius_sd_m > 0:
-            radius = np.clip(rng.normal(radius_m, radius_sd_m, n_particles), 0.5 * radius_m, 1.5 * radius_m)
-        mat = materials.material(component)
+        if pour is None:
+            if n_particles < 10:
+                raise ValueError(f"n_particles = {n_particles}: a pile needs at least 10 particles")
+            pour = Pour.spheres(n_particles, radius_m, component, materials.material(component).density_kg_m3,
+                                radius_sd_m, rng)
+        elif len(pour.keys) < 10:
+            raise ValueError(f"{len(pour.keys)} particles poured: a pile needs at least 10")
+        self.pour = pour
+        self.component = "+".join(sorted(set(pour.materials.values())))
         r_cyl = 0.5 * geometry.cylinder_inner_diameter_m
-        x = lattice_fill(n_particles, radius, r_cyl, 0.002, geometry.fill_top_m, rng)
-        v = np.zeros_like(x)
-        v[:, 2] = -rng.uniform(0.0, 0.1, n_particles)
-        state = spheres(x, radius, mat.density_kg_m3, materials.index(component), v=v)
+        bounding = pour.bounding_radii()
+        self.particle_diameter_m = float(np.mean(2 * bounding))
+        centres = pack_cylinder(bounding, r_cyl, 0.002, geometry.fill_top_m, rng)
+        state, bodies = build_particles(pour, materials, centres, rng)
         self.cylinder = Cylinder(base=np.array([0.0, 0.0, geometry.cylinder_gap_m]), axis=np.array([0.0, 0.0, 1.0]),
                                  radius=r_cyl, length=geometry.cylinder_height_m, material=wall_material)
         self.plate = Plane(point=np.zeros(3), normal=np.array([0.0, 0.0, 1.0]), material=wall_material)
-        self.sim = Simulation(state, materials, model, walls=[self.plate, self.cylinder], dt_fraction=dt_fraction)
+        self.sim = Simulation(state, materials, model, walls=[self.plate, self.cylinder], dt_fraction=dt_fraction,
+                              bodies=bodies)
         self.phase = "ready"
         self.phase_end_times: dict[str, float] = {}
 
     def kinetic_energy_ratio(self) -> float:
         """Kinetic energy over the energy to raise every particle by one diameter."""
-        s = self.sim.state
-        scale = float(np.sum(s.mass) * 9.81 * 2.0 * np.mean(s.radius))
-        return s.kinetic_energy() / scale
+        s, b = self.sim.state, self.sim.bodies
+        total_mass = float(np.sum(s.mass[s.body < 0]) + np.sum(b.mass))
+        return self.sim.kinetic_energy() / (total_mass * 9.81 * self.particle_diameter_m)
 
     def run(self, observer: Callable[[int, State], None] | None = None, observe_every: int = 200,
             should_stop: Callable[[], bool] | None = None) -> PileResult:
@@ -187,12 +296,12 @@ class LiftingCylinderTest:
         self.phase = "done"
         wall = time.perf_counter() - start
         s = sim.state
-        pile = measure_pile_angle(s.x, s.radius)
+        pile = measure_pile_angle(s.x, s.radius, bin_m=self.particle_diameter_m)
         return PileResult(
             angle_of_repose_deg=pile.angle_deg, angles_by_side_deg=pile.angles_by_side_deg, angle_sd_deg=pile.sd_deg,
             cone_angle_deg=pile.cone_angle_deg, pile_height_m=pile.height_m, toe_radius_m=pile.toe_radius_m,
-            n_particles=s.n, steps=sim.step_count, sim_time_s=sim.time, wall_time_s=wall, dt_s=sim.dt,
-            phase_end_times_s=dict(self.phase_end_times), final_kinetic_energy_j=s.kinetic_energy(),
+            n_particles=len(self.pour.keys), steps=sim.step_count, sim_time_s=sim.time, wall_time_s=wall, dt_s=sim.dt,
+            phase_end_times_s=dict(self.phase_end_times), final_kinetic_energy_j=sim.kinetic_energy(),
             rolling_model=self.model.rolling, seed=self.seed, geometry=asdict(g), pile=pile,
             positions_m=s.x.copy(), radii_m=s.radius.copy())
 
