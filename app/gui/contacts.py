@@ -1,0 +1,211 @@
+"""Contacts tab state: every pair parameter with its measured range, rolling model, presets,
+and the material card file. Plain Python, no viser: the GUI only reads and sets these.
+
+Values are validated by dem.materials before they replace the current set, so a rejected value
+leaves the previous (valid) set in place.
+"""
+from __future__ import annotations
+
+import io
+import tempfile
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from app.gui import cardfile
+from dem.contact import ROLLING_MODELS, ContactModel, build_pair_table
+from dem.materials import DEFAULT_MATERIAL_CARD, PAIR_PARAMETERS, MaterialSet, load_card_table, load_material_card, pair_key
+
+PRESETS = ("paper calibrated set", "measured midpoints")
+MAX_CARD_BYTES = 256 * 1024
+PARAMETER_LABELS = {"static_friction": "static friction", "rolling_friction": "rolling friction",
+                    "restitution": "restitution"}
+# Slider span per parameter (the engine's physical bounds are checked by dem.materials).
+SLIDER_SPAN = {"static_friction": (0.0, 1.2, 0.01), "rolling_friction": (0.0, 0.2, 0.002),
+               "restitution": (0.05, 1.0, 0.01)}
+
+
+@dataclass(frozen=True)
+class PairRow:
+    a: str
+    b: str
+    parameter: str
+    value: float
+    measured: tuple[float, float] | None
+    source: str
+
+    @property
+    def key(self) -> str:
+        return f"{self.a}-{self.b}.{self.parameter}"
+
+    @property
+    def in_measured_range(self) -> bool | None:
+        if self.measured is None:
+            return None
+        return self.measured[0] - 1e-12 <= self.value <= self.measured[1] + 1e-12
+
+
+class ContactsModel:
+    """The material set the lab uses now, the card it came from and the rolling model."""
+
+    def __init__(self, card_path: str | Path = DEFAULT_MATERIAL_CARD, contact_set: str = "calibrated",
+                 rolling: str = "edem"):
+        self.listeners: list[Callable[["ContactsModel"], None]] = []
+        self._load(Path(card_path), contact_set)
+        self.set_rolling(rolling)
+
+    # ---- loading -------------------------------------------------------------------------
+    def _load(self, path: Path, contact_set: str) -> None:
+        materials = load_material_card(path, contact_set)
+        card = load_card_table(path)
+        self.card_path, self.contact_set = path, contact_set
+        self.card, self.materials = card, materials
+        self._calibrated = load_material_card(path, "calibrated") if "calibrated" in card else materials
+
+    def load_card(self, path: str | Path, contact_set: str = "calibrated") -> None:
+        """Replace the set with a card file; on any error the current set stays."""
+        self._load(Path(path), contact_set)
+        self._changed()
+
+    def load_card_bytes(self, name: str, content: bytes, contact_set: str = "calibrated") -> None:
+        """An uploaded card: size-limited, parsed and validated before it replaces anything."""
+        if len(content) > MAX_CARD_BYTES:
+            raise ValueError(f"{name} is {len(content) // 1024} KiB; a material card is at most "
+                             f"{MAX_CARD_BYTES // 1024} KiB of TOML")
+        try:
+            tomllib.loads(content.decode("utf-8"))
+        except (UnicodeDecodeError, tomllib.TOMLDecodeError) as err:
+            raise ValueError(f"{name} is not a TOML material card: {err}") from None
+        with tempfile.TemporaryDirectory() as d:
+            p = Path(d) / "card.toml"
+            p.write_bytes(content)
+            materials = load_material_card(p, contact_set)
+            card = load_card_table(p)
+            calibrated = load_material_card(p, "calibrated") if "calibrated" in card else materials
+        self.card_path, self.contact_set = Path(name), contact_set
+        self.card, self.materials, self._calibrated = card, materials, calibrated
+        self._changed()
+
+    # ---- reading -------------------------------------------------------------------------
+    @property
+    def material_names(self) -> list[str]:
+        return [m.name for m in self.materials.materials]
+
+    @property
+    def wall_names(self) -> list[str]:
+        return list(self.card.get("meta", {}).get("walls", ["steel"]))
+
+    def pairs(self) -> list[tuple[str, str]]:
+        """Every particle–particle pair, then every particle–wall pair, in card order."""
+        names = self.material_names
+        walls = [w for w in self.wall_names if w in names]
+        particles = [n for n in names if n not in walls]
+        out = []
+        for i, a in enumerate(particles):
+            for b in particles[i:]:
+                out.append((a, b))
+        for a in particles:
+            for w in walls:
+                out.append((a, w))
+        return [p for p in out if pair_key(*p) in self.materials.pairs or self.measured_range(*p, "static_friction")]
+
+    def measured_range(self, a: str, b: str, parameter: str) -> tuple[float, float] | None:
+        table = self.card.get("measured_range", {}).get(parameter, {})
+        for key in (f"{a}-{b}", f"{b}-{a}"):
+            if key in table:
+                lo, hi = table[key]
+                return float(lo), float(hi)
+        return None
+
+    def range_source(self, parameter: str) -> str:
+        return str(self.card.get("measured_range", {}).get(parameter, {}).get("source", ""))
+
+    def value(self, a: str, b: str, parameter: str) -> float:
+        return float(getattr(self.materials.pair(a, b), parameter))
+
+    def rows(self) -> list[PairRow]:
+        out = []
+        for a, b in self.pairs():
+            for p in PAIR_PARAMETERS:
+                try:
+                    v = self.value(a, b, p)
+                except ValueError:
+                    v = float("nan")
+                out.append(PairRow(a, b, p, v, self.measured_range(a, b, p), self.range_source(p)))
+        return out
+
+    def contact_model(self) -> ContactModel:
+        return ContactModel(rolling=self.rolling)
+
+    def pair_table(self) -> np.ndarray:
+        return build_pair_table(self.materials, self.contact_model())
+
+    def target_angle_deg(self, component: str = "seed") -> float | None:
+        measured = self.card.get("angle_of_repose_deg", {}).get("measured", {})
+        return float(measured[component]) if component in measured else None
+
+    def seed_radius_m(self) -> float:
+        try:
+            return float(self.card["shape"]["seed"]["model_radius_m"]["value"])
+        except KeyError:
+            raise ValueError(f"card {self.card_path} has no [shape.seed] model_radius_m") from None
+
+    # ---- changing ------------------------------------------------------------------------
+    def set_value(self, a: str, b: str, parameter: str, value: float) -> None:
+        new = self.materials.with_pair_value(a, b, parameter, float(value))
+        new.validate()
+        self.materials = new
+        self._changed()
+
+    def set_rolling(self, rolling: str) -> None:
+        if rolling not in ROLLING_MODELS:
+            raise ValueError(f"rolling model {rolling!r} unknown; choose one of {list(ROLLING_MODELS)}")
+        self.rolling = rolling
+        self._changed()
+
+    def apply_preset(self, preset: str) -> None:
+        if preset == PRESETS[0]:
+            new = MaterialSet(list(self.materials.materials), dict(self._calibrated.pairs), self.materials.source)
+        elif preset == PRESETS[1]:
+            new = self.materials
+            for a, b in self.pairs():
+                for p in PAIR_PARAMETERS:
+                    r = self.measured_range(a, b, p)
+                    if r is not None:
+                        new = new.with_pair_value(a, b, p, round(0.5 * (r[0] + r[1]), 6))
+        else:
+            raise ValueError(f"unknown preset {preset!r}; choose one of {list(PRESETS)}")
+        new.validate()
+        self.materials = new
+        self._changed()
+
+    def _changed(self) -> None:
+        for listener in list(self.listeners):
+            listener(self)
+
+    # ---- saving --------------------------------------------------------------------------
+    def card_text(self) -> str:
+        pairs = {pair_key(a, b): {p: getattr(v, p) for p in PAIR_PARAMETERS}
+                 for (a, b), v in self.materials.pairs.items()}
+        card = cardfile.card_with_pairs(self.card, pairs, "calibrated",
+                                        note=f"set in the reposelab GUI (rolling model {self.rolling!r})")
+        return cardfile.dumps(card, header=cardfile.saved_header(str(self.card_path)))
+
+    def save_card(self, path: str | Path) -> Path:
+        path = Path(path)
+        if path.suffix.lower() != ".toml":
+            raise ValueError(f"save the material card as a .toml file, not {path.name}")
+        text = self.card_text()
+        load_material_card_from_text(text)  # never write a card that would not load
+        path.write_text(text, encoding="utf-8")
+        return path
+
+
+def load_material_card_from_text(text: str, contact_set: str = "calibrated") -> MaterialSet:
+    with tempfile.TemporaryDirectory() as d:
+        p = Path(d) / "card.toml"
+        p.write_text(text, encoding="utf-8")
+        return load_material_card(p, contact_set)

@@ -1,0 +1,82 @@
+"""Screenshots of every tab from a real (headless) browser, for the README:
+
+    python -m app.gui.screenshots --out assets/screenshots --particles 2500
+
+Runs a pile to the end first (so the Pile tab shows the measured generatrix lines), builds a
+cluster template for the Particles tab, and selects the response-surface stage for Calibration.
+"""
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+from app.gui.browser import browser_page, chromium_available, wait_until
+from app.gui.engine import PileSettings
+from app.gui.lab import start_lab, stop_lab
+from app.gui.calibration import STAGE_TITLES
+
+
+def take(out: Path, particles: int, width: int = 1280, height: int = 800) -> list[Path]:
+    if not chromium_available():
+        raise ValueError("screenshots need Debian's chromium: apt-get install -y chromium")
+    out.mkdir(parents=True, exist_ok=True)
+    lab = start_lab(port=0, light_rendering=True, pile_settings=PileSettings(n_particles=particles))
+    written = []
+    try:
+        lab.wait_ready(120)
+        # a finished pile
+        lab.pile_run.value = True
+        print(f"running a {particles}-particle pile …", flush=True)
+        if not lab.runner.wait(1800) or lab.runner.state != "done":
+            raise RuntimeError(f"pile run ended as {lab.runner.state}: {lab.runner.error}")
+        wait_until(lambda: lab.runner.mailbox.newest().phase == "done" and lab.pile_result.content != "", 10)
+        print(lab.pile_result.content.splitlines()[0], flush=True)
+        with browser_page(lab.url, width, height) as page:
+            # the notifications (e.g. "software WebGL rendering detected") would cover the scene
+            page.add_style_tag(content=".mantine-Notifications-root { display: none !important; }")
+
+            def shot(name):
+                page.wait_for_timeout(3000)
+                path = out / f"{name}.png"
+                page.screenshot(path=str(path))
+                written.append(path)
+                print("wrote", path, flush=True)
+
+            page.get_by_role("tab", name="Pile").click()
+            lab.set_view("pile")
+            shot("pile")
+            page.get_by_role("tab", name="Contacts").click()
+            shot("contacts")
+            page.get_by_role("tab", name="Particles").click()
+            lab.p_component.value = "cluster"
+            lab.p_kind.value = "cuboid"
+            lab.p_build.value = True
+            shot("particles")
+            page.get_by_role("tab", name="Calibration").click()
+            lab.cal_stage.value = STAGE_TITLES["surface"]
+            lab.render_calibration()
+            lab.cal_show3d.value = True
+            shot("calibration")
+            page.get_by_role("tab", name="Teaching").click()
+            lab.teach_stage.value = STAGE_TITLES["screening"]
+            lab.set_view("pile")
+            shot("teaching")
+    finally:
+        stop_lab(lab)
+    return written
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default="assets/screenshots")
+    ap.add_argument("--particles", type=int, default=2500)
+    args = ap.parse_args(argv)
+    t0 = time.perf_counter()
+    take(Path(args.out), args.particles)
+    print(f"done in {time.perf_counter() - t0:.0f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
