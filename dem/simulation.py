@@ -61,10 +61,9 @@ class NeighbourList:
     hist: np.ndarray
     ids: np.ndarray       # particle ids of the rows the list indexes (history is matched by them)
     builds: int = 0
-    out_f: np.ndarray = field(default=None)
-    out_ti: np.ndarray = field(default=None)
-    out_tj: np.ndarray = field(default=None)
-    out_c: np.ndarray = field(default=None)
+    out_f: np.ndarray = field(default=None)    # per pair: force on the owner (partner gets -)
+    out_tj: np.ndarray = field(default=None)   # per pair: torque on the partner
+    out_c: np.ndarray = field(default=None)    # per pair: partner's EDEM rolling magnitude
     touching: np.ndarray = field(default=None)
 
 
@@ -145,15 +144,16 @@ class Simulation:
             match_history(s.ids, start, partner, old.ids, old.start, old.partner, old.hist, hist)
         nl = NeighbourList(start, partner, rev_start, rev_k, hist, s.ids.copy(), builds=(old.builds + 1 if old else 1))
         if old is not None and old.out_f.shape[0] >= m:
-            nl.out_f, nl.out_ti, nl.out_tj = old.out_f, old.out_ti, old.out_tj
-            nl.out_c, nl.touching = old.out_c, old.touching
+            nl.out_f, nl.out_tj, nl.out_c, nl.touching = old.out_f, old.out_tj, old.out_c, old.touching
         else:
             cap = int(1.25 * m) + 16
             nl.out_f = np.zeros((cap, 3))
-            nl.out_ti = np.zeros((cap, 3))
             nl.out_tj = np.zeros((cap, 3))
-            nl.out_c = np.zeros((cap, 2))
+            nl.out_c = np.zeros(cap)
             nl.touching = np.zeros(cap, dtype=np.uint8)
+        if getattr(self, "_own_f", None) is None or self._own_f.shape[0] != s.n:
+            self._own_f, self._own_t, self._own_c = np.zeros((s.n, 3)), np.zeros((s.n, 3)), np.zeros(s.n)
+            self._vp, self._wp = np.zeros((s.n, 3)), np.zeros((s.n, 3))
         # "touching" everywhere: the first force pass clears the history of every entry that is
         # not in contact, so no stale history survives a rebuild (flags then track contacts)
         nl.touching[:] = 1
@@ -200,29 +200,33 @@ class Simulation:
 
     def step(self) -> None:
         s, nl, wl, b = self.state, self.nlist, self.walls, self.bodies
-        moved = kick_drift(s.x, s.v, s.w, s.f, s.t, s.mass, s.moment, s.locked, s.body, self._x_ref, self.dt, 0.5 * self.skin)
+        moved = kick_drift(s.x, s.v, s.w, s.f, s.t, s.mass, s.moment, s.locked, s.body, self._x_ref, self.dt,
+                           0.5 * self.skin, self._vp, self._wp)
         if b.n:
             moved += body_kick_drift(b.x, b.v, b.L, b.q, b.f, b.t, b.mass, b.inertia, self.dt, self._body_start,
-                                     self._body_rows, s.offset, s.x, s.v, s.w, self._x_ref, 0.5 * self.skin)
+                                     self._body_rows, s.offset, s.x, s.v, s.w, self._x_ref, 0.5 * self.skin,
+                                     self._vp, self._wp)
         if len(wl) or wl.meshes:
             wl.advance(self.dt)
         if moved or wl.mesh_travel > 0.5 * self.skin:
             self._rebuild()
             nl = self.nlist
-        pair_forces(s.x, s.v, s.w, s.f, s.t, s.radius, s.mass, s.moment, s.material, nl.start, nl.partner, nl.hist,
-                    self.table, self.model.rolling_code, self.dt, nl.out_f, nl.out_ti, nl.out_tj, nl.out_c, nl.touching)
+        pair_forces(s.x, self._vp, self._wp, s.radius, s.mass, s.moment, s.material, nl.start, nl.partner, nl.hist,
+                    self.table, self.model.rolling_code, self.dt, self._own_f, self._own_t, self._own_c,
+                    nl.out_f, nl.out_tj, nl.out_c, nl.touching)
         mf, mt, mc = self._mesh_out
         if wl.tri.shape[0]:
             cs, ct, ch = self._mesh_cand
-            mesh_forces(s.x, s.v, s.w, s.f, s.t, s.radius, s.mass, s.moment, s.material, cs, ct, ch, wl.tri,
+            mesh_forces(s.x, self._vp, self._wp, s.radius, s.mass, s.moment, s.material, cs, ct, ch, wl.tri,
                         wl.tri_mesh, wl.mesh_vel, wl.mesh_mat, self.table, self.model.rolling_code, self.dt, mf, mt, mc)
-        gather_walls_kick(s.x, s.v, s.w, s.f, s.t, s.radius, s.mass, s.moment, s.material, s.locked, s.body,
-                          nl.start, nl.rev_start, nl.rev_k, nl.out_f, nl.out_ti, nl.out_tj, nl.out_c, nl.touching,
+        gather_walls_kick(s.x, s.v, s.w, self._vp, self._wp, s.f, s.t, s.radius, s.mass, s.moment, s.material,
+                          s.locked, s.body, nl.rev_start, nl.rev_k, self._own_f, self._own_t, self._own_c,
+                          nl.out_f, nl.out_tj, nl.out_c, nl.touching,
                           wl.kind, wl.geom, wl.vel, wl.mat, self.wall_hist, self.wall_touching, mf, mt, mc,
                           self.table, self.model.rolling_code, self.dt, self.gravity)
         if b.n:
             body_gather_kick(b.x, b.v, b.L, b.q, b.f, b.t, b.mass, b.inertia, self.dt, self.gravity, self._body_start,
-                             self._body_rows, s.offset, s.x, s.v, s.w, s.f, s.t)
+                             self._body_rows, s.offset, s.x, s.v, s.w, s.f, s.t, self._vp, self._wp)
         self.step_count += 1
         self.time += self.dt
         for ob in self._observers:

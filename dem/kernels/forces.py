@@ -20,10 +20,14 @@ WALL_PLANE, WALL_CYLINDER = 0, 1
 
 
 @njit(cache=True, parallel=True, nogil=True)
-def pair_forces(x, v, w, f, t, radius, mass, moment, material, nb_start, nb_j, hist,
-                table, rolling, dt, out_f, out_ti, out_tj, out_c, touching):
+def pair_forces(x, vp, wp, radius, mass, moment, material, nb_start, nb_j, hist, table, rolling, dt,
+                own_f, own_t, own_c, out_f, out_tj, out_c, touching):
+    """Every listed pair's contact. The owner's share is summed into own_* (its own row);
+    the partner's (-force, torque, rolling magnitude) goes to the pair's slot for the gather.
+    vp, wp: velocities predicted to the positions' time (v lags x by half a step)."""
     n = x.shape[0]
     for i in prange(n):
+        sfx = sfy = sfz = stx = sty = stz = sc = 0.0
         for k in range(nb_start[i], nb_start[i + 1]):
             j = nb_j[k]
             rx = x[i, 0] - x[j, 0]
@@ -39,41 +43,46 @@ def pair_forces(x, v, w, f, t, radius, mass, moment, material, nb_start, nb_j, h
                 continue
             touching[k] = 1
             d = math.sqrt(d2)
-            nx, ny, nz = rx / d, ry / d, rz / d
+            inv_d = 1.0 / d
+            nx, ny, nz = rx * inv_d, ry * inv_d, rz * inv_d
             delta = rsum - d
             a_i = radius[i] - 0.5 * delta
             a_j = radius[j] - 0.5 * delta
             r_star = radius[i] * radius[j] / rsum
             m_star = mass[i] * mass[j] / (mass[i] + mass[j])
-            # velocities predicted to the positions' time (v is half a step behind x)
-            hi, hj = 0.5 * dt / mass[i], 0.5 * dt / mass[j]
-            hri, hrj = 0.5 * dt / moment[i], 0.5 * dt / moment[j]
-            wix, wiy, wiz = w[i, 0] + hri * t[i, 0], w[i, 1] + hri * t[i, 1], w[i, 2] + hri * t[i, 2]
-            wjx, wjy, wjz = w[j, 0] + hrj * t[j, 0], w[j, 1] + hrj * t[j, 1], w[j, 2] + hrj * t[j, 2]
             # contact-point velocity of i relative to j: v_i - v_j - (a_i w_i + a_j w_j) x n
-            sx = a_i * wix + a_j * wjx
-            sy = a_i * wiy + a_j * wjy
-            sz = a_i * wiz + a_j * wjz
-            vx = v[i, 0] + hi * f[i, 0] - v[j, 0] - hj * f[j, 0] - (sy * nz - sz * ny)
-            vy = v[i, 1] + hi * f[i, 1] - v[j, 1] - hj * f[j, 1] - (sz * nx - sx * nz)
-            vz = v[i, 2] + hi * f[i, 2] - v[j, 2] - hj * f[j, 2] - (sx * ny - sy * nx)
-            inv_ir_i = 1.0 / (moment[i] + mass[i] * a_i * a_i)
-            inv_ir_j = 1.0 / (moment[j] + mass[j] * a_j * a_j)
+            sx = a_i * wp[i, 0] + a_j * wp[j, 0]
+            sy = a_i * wp[i, 1] + a_j * wp[j, 1]
+            sz = a_i * wp[i, 2] + a_j * wp[j, 2]
+            vx = vp[i, 0] - vp[j, 0] - (sy * nz - sz * ny)
+            vy = vp[i, 1] - vp[j, 1] - (sz * nx - sx * nz)
+            vz = vp[i, 2] - vp[j, 2] - (sx * ny - sy * nx)
             fx, fy, fz, tix, tiy, tiz, tjx, tjy, tjz, ci, cj = contact_law(
                 nx, ny, nz, delta, a_i, a_j, r_star, m_star, vx, vy, vz,
-                wix, wiy, wiz, wjx, wjy, wjz,
-                inv_ir_i, inv_ir_j, hist, k, table, material[i], material[j], rolling, dt)
+                wp[i, 0], wp[i, 1], wp[i, 2], wp[j, 0], wp[j, 1], wp[j, 2],
+                moment[i] + mass[i] * a_i * a_i, moment[j] + mass[j] * a_j * a_j,
+                hist, k, table, material[i], material[j], rolling, dt)
+            sfx += fx
+            sfy += fy
+            sfz += fz
+            stx += tix
+            sty += tiy
+            stz += tiz
+            sc += ci
             out_f[k, 0] = fx
             out_f[k, 1] = fy
             out_f[k, 2] = fz
-            out_ti[k, 0] = tix
-            out_ti[k, 1] = tiy
-            out_ti[k, 2] = tiz
             out_tj[k, 0] = tjx
             out_tj[k, 1] = tjy
             out_tj[k, 2] = tjz
-            out_c[k, 0] = ci
-            out_c[k, 1] = cj
+            out_c[k] = cj
+        own_f[i, 0] = sfx
+        own_f[i, 1] = sfy
+        own_f[i, 2] = sfz
+        own_t[i, 0] = stx
+        own_t[i, 1] = sty
+        own_t[i, 2] = stz
+        own_c[i] = sc
 
 
 @njit(cache=True, inline="always")
@@ -105,28 +114,19 @@ def _wall_contact(i, wk, x, radius, wall_kind, wall_geom):
 
 
 @njit(cache=True, parallel=True, nogil=True)
-def gather_walls_kick(x, v, w, f, t, radius, mass, moment, material, locked, body,
-                      nb_start, rev_start, rev_k, out_f, out_ti, out_tj, out_c, touching,
+def gather_walls_kick(x, v, w, vp, wp, f, t, radius, mass, moment, material, locked, body,
+                      rev_start, rev_k, own_f, own_t, own_c, out_f, out_tj, out_c, touching,
                       wall_kind, wall_geom, wall_vel, wall_mat, wall_hist, wall_touching,
                       mesh_f, mesh_t, mesh_c, table, rolling, dt, gravity):
     n = x.shape[0]
     nw = wall_kind.shape[0]
     for i in prange(n):
         free = body[i] < 0  # a clump sphere's gravity and kick belong to its body
-        fx = mass[i] * gravity[0] if free else 0.0
-        fy = mass[i] * gravity[1] if free else 0.0
-        fz = mass[i] * gravity[2] if free else 0.0
-        tx = ty = tz = 0.0
-        c_roll = 0.0
-        for k in range(nb_start[i], nb_start[i + 1]):
-            if touching[k]:
-                fx += out_f[k, 0]
-                fy += out_f[k, 1]
-                fz += out_f[k, 2]
-                tx += out_ti[k, 0]
-                ty += out_ti[k, 1]
-                tz += out_ti[k, 2]
-                c_roll += out_c[k, 0]
+        fx = own_f[i, 0] + (mass[i] * gravity[0] if free else 0.0)
+        fy = own_f[i, 1] + (mass[i] * gravity[1] if free else 0.0)
+        fz = own_f[i, 2] + (mass[i] * gravity[2] if free else 0.0)
+        tx, ty, tz = own_t[i, 0], own_t[i, 1], own_t[i, 2]
+        c_roll = own_c[i]
         for r in range(rev_start[i], rev_start[i + 1]):
             k = rev_k[r]
             if touching[k]:
@@ -136,12 +136,9 @@ def gather_walls_kick(x, v, w, f, t, radius, mass, moment, material, locked, bod
                 tx += out_tj[k, 0]
                 ty += out_tj[k, 1]
                 tz += out_tj[k, 2]
-                c_roll += out_c[k, 1]
-        # velocities predicted to the positions' time, from last step's force (f, t not yet overwritten)
-        hv = 0.5 * dt / mass[i]
-        hw = 0.5 * dt / moment[i]
-        pvx, pvy, pvz = v[i, 0] + hv * f[i, 0], v[i, 1] + hv * f[i, 1], v[i, 2] + hv * f[i, 2]
-        pwx, pwy, pwz = w[i, 0] + hw * t[i, 0], w[i, 1] + hw * t[i, 1], w[i, 2] + hw * t[i, 2]
+                c_roll += out_c[k]
+        pvx, pvy, pvz = vp[i, 0], vp[i, 1], vp[i, 2]
+        pwx, pwy, pwz = wp[i, 0], wp[i, 1], wp[i, 2]
         for wk in range(nw):
             delta, nx, ny, nz = _wall_contact(i, wk, x, radius, wall_kind, wall_geom)
             hk = i * nw + wk
@@ -156,11 +153,10 @@ def gather_walls_kick(x, v, w, f, t, radius, mass, moment, material, locked, bod
             vx = pvx - wall_vel[wk, 0] - a_i * (pwy * nz - pwz * ny)
             vy = pvy - wall_vel[wk, 1] - a_i * (pwz * nx - pwx * nz)
             vz = pvz - wall_vel[wk, 2] - a_i * (pwx * ny - pwy * nx)
-            inv_ir_i = 1.0 / (moment[i] + mass[i] * a_i * a_i)
             wfx, wfy, wfz, tix, tiy, tiz, _tjx, _tjy, _tjz, ci, _cj = contact_law(
                 nx, ny, nz, delta, a_i, 0.0, radius[i], mass[i], vx, vy, vz,
                 pwx, pwy, pwz, 0.0, 0.0, 0.0,
-                inv_ir_i, 0.0, wall_hist, hk, table, material[i], wall_mat[wk], rolling, dt)
+                moment[i] + mass[i] * a_i * a_i, -1.0, wall_hist, hk, table, material[i], wall_mat[wk], rolling, dt)
             fx += wfx
             fy += wfy
             fz += wfz
@@ -208,9 +204,10 @@ def gather_walls_kick(x, v, w, f, t, radius, mass, moment, material, locked, bod
 
 
 @njit(cache=True, parallel=True, nogil=True)
-def kick_drift(x, v, w, f, t, mass, moment, locked, body, x_ref, dt, half_skin):
-    """First half kick and drift of the free spheres (clump spheres follow their bodies);
-    returns how many moved > skin/2 since the list was built."""
+def kick_drift(x, v, w, f, t, mass, moment, locked, body, x_ref, dt, half_skin, vp, wp):
+    """First half kick and drift of the free spheres (clump spheres follow their bodies), and
+    their velocities predicted to the new positions' time for the force pass; returns how many
+    moved > skin/2 since the list was built."""
     n = x.shape[0]
     moved = 0
     lim2 = half_skin * half_skin
@@ -221,13 +218,20 @@ def kick_drift(x, v, w, f, t, mass, moment, locked, body, x_ref, dt, half_skin):
         v[i, 0] += h * f[i, 0]
         v[i, 1] += h * f[i, 1]
         v[i, 2] += h * f[i, 2]
+        vp[i, 0] = v[i, 0] + h * f[i, 0]
+        vp[i, 1] = v[i, 1] + h * f[i, 1]
+        vp[i, 2] = v[i, 2] + h * f[i, 2]
         if locked[i]:
             w[i, 0] = w[i, 1] = w[i, 2] = 0.0
+            wp[i, 0] = wp[i, 1] = wp[i, 2] = 0.0
         else:
             hr = 0.5 * dt / moment[i]
             w[i, 0] += hr * t[i, 0]
             w[i, 1] += hr * t[i, 1]
             w[i, 2] += hr * t[i, 2]
+            wp[i, 0] = w[i, 0] + hr * t[i, 0]
+            wp[i, 1] = w[i, 1] + hr * t[i, 1]
+            wp[i, 2] = w[i, 2] + hr * t[i, 2]
         x[i, 0] += dt * v[i, 0]
         x[i, 1] += dt * v[i, 1]
         x[i, 2] += dt * v[i, 2]

@@ -2,7 +2,8 @@
 
 `contact_law` composes the slots in the documented order: normal -> cohesion -> tangential ->
 rolling. The normal n points from partner j to particle i; (vx, vy, vz) is the velocity of
-i's contact point relative to j's. History per contact: hist[k, 0:3] the tangential spring
+i's contact point relative to j's; ir_i, ir_j are I + m R^2 of each side about the contact
+point (a negative ir_j marks a wall of infinite inertia). History per contact: hist[k, 0:3] the tangential spring
 (m), hist[k, 3:6] the EPSD rolling spring moment (N m).
 
 Returned: force on i (3), torque on i (3), torque on j (3), and the magnitudes c_i, c_j of
@@ -38,7 +39,7 @@ def _project_keep_length(hx, hy, hz, nx, ny, nz):
 @njit(cache=True, inline="always")
 def contact_law(nx, ny, nz, delta, a_i, a_j, r_star, m_star,
                 vx, vy, vz, wix, wiy, wiz, wjx, wjy, wjz,
-                inv_ir_i, inv_ir_j, hist, k, table, mi, mj, rolling, dt):
+                ir_i, ir_j, hist, k, table, mi, mj, rolling, dt):
     e_star = table[mi, mj, P_ESTAR]
     g_star = table[mi, mj, P_GSTAR]
     beta = table[mi, mj, P_BETA]
@@ -128,8 +129,9 @@ def contact_law(nx, ny, nz, delta, a_i, a_j, r_star, m_star,
                 my *= s
                 mz *= s
             else:
-                inv_ir = inv_ir_i + inv_ir_j
-                if inv_ir > 0.0 and k_r > 0.0:
+                # rolling inertia 1/I_r = 1/(I_i + m_i R_i^2) + 1/(I_j + m_j R_j^2); a wall (ir < 0) adds 0
+                inv_ir = 1.0 / ir_i + (1.0 / ir_j if ir_j > 0.0 else 0.0)
+                if k_r > 0.0:
                     c_r = 2.0 * table[mi, mj, P_ETA_R] * math.sqrt(k_r / inv_ir)
                     dx, dy, dz = -c_r * rx, -c_r * ry, -c_r * rz
             hist[k, 3] = mx

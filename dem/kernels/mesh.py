@@ -119,16 +119,14 @@ def match_candidate_history(ids, start, tri_idx, old_ids, old_start, old_tri, ol
 
 
 @njit(cache=True, parallel=True, nogil=True)
-def mesh_forces(x, v, w, f, t, radius, mass, moment, material, start, tri_idx, hist, tri, tri_mesh,
+def mesh_forces(x, vp, wp, radius, mass, moment, material, start, tri_idx, hist, tri, tri_mesh,
                 mesh_vel, mesh_mat, table, rolling, dt, out_f, out_t, out_c):
     """Per particle: the summed force, torque and EDEM rolling magnitude of its mesh contacts."""
     n = x.shape[0]
     for i in prange(n):
         fx = fy = fz = tx = ty = tz = c_roll = 0.0
-        hv = 0.5 * dt / mass[i]
-        hw = 0.5 * dt / moment[i]
-        pvx, pvy, pvz = v[i, 0] + hv * f[i, 0], v[i, 1] + hv * f[i, 1], v[i, 2] + hv * f[i, 2]
-        pwx, pwy, pwz = w[i, 0] + hw * t[i, 0], w[i, 1] + hw * t[i, 1], w[i, 2] + hw * t[i, 2]
+        pvx, pvy, pvz = vp[i, 0], vp[i, 1], vp[i, 2]
+        pwx, pwy, pwz = wp[i, 0], wp[i, 1], wp[i, 2]
         taken = np.empty((MAX_MESH_CONTACTS, 3))
         n_taken = 0
         for face_pass in range(2):  # face contacts first, then edges and vertices
@@ -160,10 +158,9 @@ def mesh_forces(x, v, w, f, t, radius, mass, moment, material, start, tri_idx, h
                 vx = pvx - mesh_vel[mk, 0] - a_i * (pwy * nz - pwz * ny)
                 vy = pvy - mesh_vel[mk, 1] - a_i * (pwz * nx - pwx * nz)
                 vz = pvz - mesh_vel[mk, 2] - a_i * (pwx * ny - pwy * nx)
-                inv_ir_i = 1.0 / (moment[i] + mass[i] * a_i * a_i)
                 cfx, cfy, cfz, tix, tiy, tiz, _a, _b, _c, ci, _cj = contact_law(
                     nx, ny, nz, delta, a_i, 0.0, radius[i], mass[i], vx, vy, vz,
-                    pwx, pwy, pwz, 0.0, 0.0, 0.0, inv_ir_i, 0.0, hist, k, table, material[i], mesh_mat[mk],
+                    pwx, pwy, pwz, 0.0, 0.0, 0.0, moment[i] + mass[i] * a_i * a_i, -1.0, hist, k, table, material[i], mesh_mat[mk],
                     rolling, dt)
                 fx += cfx
                 fy += cfy

@@ -49,7 +49,7 @@ def _free_rotation(q, b, p, axis, inertia, h):
 
 
 @njit(cache=True, inline="always")
-def _place_spheres(b, X, V, L, q, inertia, body_start, body_rows, offset, x, v, w):
+def _place_spheres(b, X, V, L, q, inertia, body_start, body_rows, offset, x, v, w, vp, wp):
     """Body-frame momentum -> world angular velocity; set the body's sphere rows."""
     qw, qx, qy, qz = q[b, 0], q[b, 1], q[b, 2], q[b, 3]
     # p = R^T L (rotate by the conjugate)
@@ -67,11 +67,14 @@ def _place_spheres(b, X, V, L, q, inertia, body_start, body_rows, offset, x, v, 
         w[s, 0] = wx
         w[s, 1] = wy
         w[s, 2] = wz
+        for d in range(3):  # the force pass reads these (no prediction for clump spheres)
+            vp[s, d] = v[s, d]
+            wp[s, d] = w[s, d]
 
 
 @njit(cache=True, parallel=True, nogil=True)
 def body_kick_drift(X, V, L, q, F, T, mass, inertia, dt, body_start, body_rows, offset, x, v, w,
-                    x_ref, half_skin):
+                    x_ref, half_skin, vp, wp):
     """First half kick and drift of every body; returns how many spheres moved > skin/2."""
     nb = X.shape[0]
     moved = 0
@@ -92,7 +95,7 @@ def body_kick_drift(X, V, L, q, F, T, mass, inertia, dt, body_start, body_rows, 
         norm = math.sqrt(q[b, 0] ** 2 + q[b, 1] ** 2 + q[b, 2] ** 2 + q[b, 3] ** 2)
         for d in range(4):
             q[b, d] /= norm
-        _place_spheres(b, X, V, L, q, inertia, body_start, body_rows, offset, x, v, w)
+        _place_spheres(b, X, V, L, q, inertia, body_start, body_rows, offset, x, v, w, vp, wp)
         for r in range(body_start[b], body_start[b + 1]):
             s = body_rows[r]
             dx = x[s, 0] - x_ref[s, 0]
@@ -105,7 +108,7 @@ def body_kick_drift(X, V, L, q, F, T, mass, inertia, dt, body_start, body_rows, 
 
 @njit(cache=True, parallel=True, nogil=True)
 def body_gather_kick(X, V, L, q, F, T, mass, inertia, dt, gravity, body_start, body_rows, offset,
-                     x, v, w, f, t):
+                     x, v, w, f, t, vp, wp):
     """Sum the component spheres' forces and torques about the centre of mass (plus gravity),
     second half kick, and refresh the sphere velocities."""
     nb = X.shape[0]
@@ -127,4 +130,4 @@ def body_gather_kick(X, V, L, q, F, T, mass, inertia, dt, gravity, body_start, b
         for d in range(3):
             V[b, d] += h * F[b, d]
             L[b, d] += 0.5 * dt * T[b, d]
-        _place_spheres(b, X, V, L, q, inertia, body_start, body_rows, offset, x, v, w)
+        _place_spheres(b, X, V, L, q, inertia, body_start, body_rows, offset, x, v, w, vp, wp)
