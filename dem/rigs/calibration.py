@@ -433,7 +433,8 @@ def load_calibration_config(component: str, config_path: str | Path | None = Non
     A factor in the user's [factors] replaces or adds one of that name; [factors].only = [...]
     keeps a subset. Levels: explicit low/high, else the file's `levels` source
     ("paper_table07" or "measured_range"). Steps: [steps].values, else the `source`
-    ("paper_table10" through `labels`, or "quarter_range"); `others` for factors it lacks."""
+    ("paper_table10" through `labels`, used for factors at their Table 7 levels, or "quarter_range");
+    `others` for the rest."""
     default_path = default_config_path(component)
     raw = _read_toml(default_path)
     sources = [str(default_path)]
@@ -535,7 +536,7 @@ def load_calibration_config(component: str, config_path: str | Path | None = Non
         n = r["name"]
         if n in explicit:
             steps[n], step_sources[n] = explicit[n], "given in the configuration"
-        elif n in paper:
+        elif n in paper and r["level_source"].startswith("Table 7"):  # the paper's step fits the paper's range
             steps[n], step_sources[n] = paper[n][0], f"Table 10 column {paper[n][1]} (the paper's label for {n})"
         else:
             steps[n] = float(np.round((r["high"] - r["low"]) / 4.0, 12))
@@ -695,7 +696,8 @@ def _toml_value(v) -> str:
 def _section(v) -> bool:
     """A dict written as a [section] rather than inline: one holding dicts, long lists or many keys."""
     return isinstance(v, dict) and (len(v) > 6 or any(
-        isinstance(x, dict) or (isinstance(x, (list, tuple)) and len(x) > 8) for x in v.values()))
+        isinstance(x, dict) or (isinstance(x, (list, tuple)) and (len(x) > 8 or any(isinstance(y, (list, tuple)) for y in x)))
+        for x in v.values()))
 
 
 def card_toml(card: dict, header: str = "") -> str:

@@ -1,0 +1,801 @@
+"""`reposelab calibrate`: the paper's calibration procedure on the real DEM angle-of-repose rig.
+
+screening (Plackett–Burman) -> steepest ascent, followed past the screening region as far as
+it must go to reach the measured angle (within physical limits) -> response surface
+(Box–Behnken; face-centred CCD for two factors) over the best step +- one step -> inverse
+solution for the target (level set, its extent, one point by a stated rule) -> verification
+with several random seeds. Every pile is committed to the run store as it completes, so
+rerunning the same command resumes. The run folder gets a material card (readable by
+`reposelab pile --material CARD`), the stage tables as CSV, summary.json and report.html with
+SVG plots.
+
+The doe stages (doe.pipeline) and the rig bridge (dem.rigs.calibration) are joined here:
+`run_calibration(config, store, executor)` is the API, `write_outputs` the report.
+"""
+from __future__ import annotations
+
+import html
+import json
+import math
+import os
+import sys
+import time
+from dataclasses import dataclass, field, replace
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import pandas as pd
+
+from dem.rigs.calibration import (COMPONENTS, PHYSICAL_LIMITS, CalibrationConfig, calibrated_card, calibrated_pairs,
+                                  card_toml, load_calibration_config, parse_pair_parameter, range_flags, table_record)
+from dem.rigs.lifting_cylinder import LiftingCylinderGeometry
+from doe.anova import predict
+from doe.ascent import steepest_ascent_path
+from doe.executors import DaskExecutor, ProcessExecutor, SerialExecutor
+from doe.factors import as_factors
+from doe.inverse import Inversion
+from doe.paper import printed_anova
+from doe.pipeline import Ascent, ResponseSurface, Screening, Verification, ascent, optimum, response_surface, \
+    screening, verification
+from doe.report import json_safe, records, text_table
+from doe.runstore import RunStore, code_version
+
+NAME = "calibrate"
+HELP = ("calibrate contact parameters against the measured angle of repose on the DEM rig "
+        "(screening -> steepest ascent -> response surface -> optimum -> verification)")
+
+Log = Callable[[str], None]
+# Steps past the best one before the path counts as having turned away from the target: one
+# noisy pile must not end the climb (Box–Wilson practice: stop after repeated failures to improve).
+PATIENCE = 2
+
+
+def _stderr(message: str) -> None:
+    print(message, file=sys.stderr, flush=True)
+
+
+@dataclass
+class CalibrationOutcome:
+    name: str
+    config: CalibrationConfig
+    screening: Screening
+    ascent: Ascent
+    surface: ResponseSurface
+    optimum: Inversion
+    verification: Verification
+    values: dict[str, float]          # every factor: its calibrated (moving) or held value
+    roles: dict[str, str]             # factor -> "calibrated" | "held"
+    flags: pd.DataFrame               # dem.rigs.calibration.range_flags
+    comparison: pd.DataFrame          # ours vs the base card (the paper's final values) vs measured
+    significance: pd.DataFrame        # our screening vs the paper's Table 9 (seed defaults)
+    direction: str
+    moving: list[str]
+    notes: list[str]
+    wall_time_s: float                # this invocation
+    run_wall_time_s: float            # sum of the piles' own wall times (all sessions)
+    new_runs: int                     # piles computed by this invocation (0 on a replay)
+    store_path: str
+
+
+# --------------------------------------------------------------------------------------------
+# stages
+# --------------------------------------------------------------------------------------------
+def choose_moving(effects: pd.DataFrame, max_moving: int, moving: list[str] | None = None) -> list[str]:
+    """The factors carried into the ascent: `moving` if given, else the significant ones with the
+    largest |t| (at most max_moving, as the paper carried three)."""
+    terms = list(effects["term"])
+    if moving:
+        unknown = [m for m in moving if m not in terms]
+        if unknown:
+            raise ValueError(f"--moving names {unknown}, not among the screened factors {terms}")
+        return list(moving)
+    sig = effects[effects["significant"]].sort_values("abs_t", ascending=False)
+    if sig.empty:
+        table = ", ".join(f"{t} (t = {v:.2f}, p = {p:.3g})" for t, v, p in zip(effects["term"], effects["t"], effects["p"]))
+        raise ValueError("no factor was significant in the screening (" + table + "); name the factors to move "
+                         "with --moving, raise --alpha, add --replicates or widen the factor ranges")
+    return list(sig["term"])[:max_moving]
+
+
+def _limits_for(config: CalibrationConfig) -> dict[str, tuple[float, float]]:
+    return {r.name: PHYSICAL_LIMITS[r.parameter] for r in config.factors.itertuples(index=False)}
+
+
+def steps_within_limits(factors, coefficients: dict[str, float], held: dict[str, float], step_sizes: dict[str, float],
+                        direction: str, max_steps: int, limits: dict[str, tuple[float, float]]) -> tuple[int, str]:
+    """How many path steps stay inside the physical limits, and which factor stops it (or '')."""
+    path = steepest_ascent_path(factors, coefficients, held, n_steps=max_steps, step_sizes=step_sizes,
+                                direction=direction)
+    for i, row in path.iterrows():
+        for name in coefficients:
+            lo, hi = limits.get(name, (-np.inf, np.inf))
+            if not lo - 1e-12 <= row[name] <= hi + 1e-12:
+                return int(i), f"{name} would reach {row[name]:g}, outside its physical limits {lo:g}..{hi:g}"
+    return max_steps, ""
+
+
+def follow_path(config: CalibrationConfig, effects: pd.DataFrame, moving: list[str], direction: str, target: float,
+                common: dict, log: Log) -> tuple[Ascent, list[str]]:
+    """The steepest-ascent stage, extended past the screening region until the path brackets the
+    target (the mean crosses it between two steps), turns away from it, or meets max_steps or a
+    physical limit. Runs of earlier lengths are reused from the store, so each extension costs
+    only its new steps."""
+    opts = config.options
+    fs = as_factors(config.factor_table())
+    eff = effects.set_index("term")
+    coefficients = {f.name: float(eff.loc[f.name, "coefficient"]) for f in fs if f.name in moving}
+    held = {f.name: f.centre for f in fs if f.name not in moving}
+    step_sizes = {m: config.steps[m] for m in coefficients}
+    limits = _limits_for(config)
+    cap, stopper = steps_within_limits(fs, coefficients, held, step_sizes, direction, opts["max_steps"], limits)
+    if cap < 2:
+        raise ValueError(f"the {direction} path leaves the physical limits at once ({stopper}); shorten the steps")
+    n = min(opts["n_steps"], cap)
+    notes = []
+    while True:
+        log(f"{direction}: {n} steps along {', '.join(f'{m} {step_sizes[m]:+g}' for m in coefficients)}")
+        a = ascent(fs, effects, config.simulator, target, held=held, step_sizes=step_sizes, n_steps=n,
+                   direction=direction, moving=moving, limits=limits, replicates=opts["replicates"], **common)
+        err = a.path["error"].to_numpy(dtype=float)
+        crossed = bool(np.any(err == 0) or np.any(np.sign(err[:-1]) != np.sign(err[1:])))
+        best = int(a.best["step"].iloc[0])
+        if crossed:
+            break
+        if best <= n - PATIENCE:
+            notes.append(f"the path turned away from the target {target:g} deg before reaching it (closest at step "
+                         f"{best}, {float(a.best['mean'].iloc[0]):.2f} deg): the moving factors cannot reach it")
+            break
+        if n >= cap:
+            why = stopper or f"max_steps = {opts['max_steps']}"
+            notes.append(f"the path stopped at step {n} without reaching the target {target:g} deg ({why}); "
+                         f"closest {float(a.best['mean'].iloc[0]):.2f} deg at step {best}")
+            break
+        n = min(n + opts["extend_by"], cap)
+    if n > opts["n_steps"]:
+        notes.append(f"the path was extended from {opts['n_steps']} to {n} steps (the target was not bracketed "
+                     "in fewer)")
+    by_name = {f.name: f for f in fs}
+    best_row = a.best.iloc[0]
+    outside = [f"{m} = {best_row[m]:g} (screened {by_name[m].low:g}-{by_name[m].high:g})" for m in coefficients
+               if not by_name[m].low - 1e-12 <= best_row[m] <= by_name[m].high + 1e-12]
+    if outside:
+        notes.append("the best step lies outside the screening region: " + ", ".join(outside))
+    return a, notes
+
+
+def solve_optimum(surface: ResponseSurface, region: pd.DataFrame, target: float, rule: str, calibration: str,
+                  store: RunStore | None) -> tuple[Inversion, str]:
+    """doe's inverse solution on the reduced surface; if no point of the region predicts the
+    target, the point whose prediction comes closest (nearest the centre among ties), said so."""
+    try:
+        return optimum(surface.reduced_coefficients, region, target, rule=rule, calibration=calibration,
+                       store=store), ""
+    except ValueError as err:
+        if "predicts" not in str(err):
+            raise
+    fs = as_factors(region)
+    names = [f.name for f in fs]
+    k = len(names)
+    g = np.linspace(-1, 1, 41 if k <= 2 else 21 if k == 3 else 9)
+    grid = np.array(np.meshgrid(*[g] * k, indexing="ij")).reshape(k, -1).T
+    pts = pd.DataFrame(grid, columns=names)
+    y = predict(surface.reduced_coefficients, pts)
+    gap = np.abs(y - target)
+    best = np.flatnonzero(gap <= gap.min() + 1e-9)
+    i = best[np.argmin((grid[best] ** 2).sum(axis=1))]
+    chosen = pd.DataFrame([{f.name: float(f.to_actual(grid[i, j])) for j, f in enumerate(fs)}])
+    for j, f in enumerate(fs):
+        chosen[f"{f.name}_coded"] = grid[i, j]
+    chosen["predicted"] = float(y[i])
+    chosen["rule"] = "closest prediction"
+    extent = pd.DataFrame({"factor": names, "unit": [f.unit for f in fs], "coded_min": np.nan, "coded_max": np.nan,
+                           "actual_min": np.nan, "actual_max": np.nan, "share_of_range": np.nan})
+    level = pd.DataFrame(columns=names + [f"{n}_coded" for n in names] + ["predicted"])
+    note = (f"no point of the surface region predicts {target:g} deg (the surface spans {y.min():.2f} to "
+            f"{y.max():.2f} deg there): the chosen point is the one whose prediction comes closest")
+    inv = Inversion(level_set=level, extent=extent, chosen=chosen, rule=note)
+    if store is not None:
+        for n_, t in {"optimum_level_set": level, "optimum_extent": extent, "optimum_chosen": chosen}.items():
+            store.put_table(calibration, n_, t)
+    return inv, note
+
+
+def _paper_significance(config: CalibrationConfig, effects: pd.DataFrame) -> pd.DataFrame:
+    """Our screening beside the paper's Table 9 (only for the paper's Table 7 factors)."""
+    ours = effects.set_index("term")
+    rows = []
+    from_table7 = config.factors["level_source"].str.startswith("Table 7").all()
+    printed = {}
+    if from_table7:
+        t9 = printed_anova(9)
+        printed = {r["Source"]: float(str(r["P-value"]).replace("<", "")) for _, r in t9.iterrows()}
+    paper_moved = {"B", "C", "E"} if from_table7 else set()  # Tables 10-13's C, D, E in Table 7 letters
+    for r in config.factors.itertuples(index=False):
+        row = {"name": r.name, "pair": r.pair, "parameter": r.parameter,
+               "effect_deg": float(ours.loc[r.name, "effect"]), "t": float(ours.loc[r.name, "t"]),
+               "p": float(ours.loc[r.name, "p"]), "significant": bool(ours.loc[r.name, "significant"])}
+        if from_table7:
+            row["paper_p_table9"] = printed.get(r.name, np.nan)
+            row["paper_significant_table9"] = bool(printed.get(r.name, 1.0) < 0.05)
+            row["paper_moved_tables10_13"] = r.name in paper_moved
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def run_calibration(config: CalibrationConfig, store: RunStore, executor=None, calibration: str | None = None,
+                    log: Log = _stderr) -> CalibrationOutcome:
+    """All stages on the DEM rig; rerun with the same config and store to resume (piles already in
+    the store are not recomputed). `calibration` names it in the store (default: component and a
+    fingerprint of the rig settings, so a changed rig never reuses another rig's piles)."""
+    if config.target_deg is None:
+        raise ValueError(f"no target angle for the {config.component} calibration ({config.target_source}); "
+                         "pass --target DEG (a measured angle of repose)")
+    target = float(config.target_deg)
+    sim = config.simulator
+    name = calibration or f"{config.component}-{sim.fingerprint()}"
+    opts = config.options
+    common = dict(response=opts["response"], seed=opts["seed"], calibration=name, store=store, executor=executor)
+    before = store.count()
+    start = time.perf_counter()
+    notes = list(config.notes)
+
+    log(f"[{name}] screening: Plackett–Burman of {len(config.factors)} factors, "
+        f"{getattr(sim, 'n_particles', '?')} particles per pile")
+    s = screening(config.factor_table(), sim, n_runs=opts["pb_runs"], replicates=opts["replicates"],
+                  alpha=opts["alpha"], **common)
+    y = opts["response"]
+    moving = choose_moving(s.effects, opts["max_moving"], opts["moving"])
+    mean = float(s.runs[y].mean())
+    direction = "ascent" if mean < target else "descent"
+    notes.append(f"screening mean {mean:.2f} deg vs target {target:g} deg: {direction} along {', '.join(moving)}")
+    a, path_notes = follow_path(config, s.effects, moving, direction, target, common, log)
+    notes += path_notes
+
+    log(f"[{name}] response surface over {', '.join(a.region['name'])}")
+    rs = response_surface(a.region, sim, held=a.held, replicates=opts["replicates"], alpha=opts["alpha"], **common)
+    opt, opt_note = solve_optimum(rs, a.region, target, opts["rule"], name, store)
+    if opt_note:
+        notes.append(opt_note)
+
+    log(f"[{name}] verification: {opts['verification_replicates']} piles at the chosen point")
+    v = verification(a.region, opt.chosen, sim, target, held=a.held, replicates=opts["verification_replicates"],
+                     **common)
+    values = {n: float(opt.chosen[n].iloc[0]) for n in a.region["name"]}
+    values |= {str(n): float(x) for n, x in zip(a.held["name"], a.held["value"])}
+    roles = {n: ("calibrated" if n in set(a.region["name"]) else "held") for n in values}
+    flags = range_flags(values, config.factors, config.measured_ranges, roles)
+    for r in flags[flags["flag"]].itertuples(index=False):
+        notes.append(f"{r.name} = {r.pair}.{r.parameter} = {r.value:.4g} is {r.status} the measured range "
+                     f"{r.measured_low:g}-{r.measured_high:g} (Tables 2-5): it compensates for something the model lacks")
+    comparison = flags[["name", "pair", "parameter", "role", "value", "measured_low", "measured_high", "status"]].copy()
+    comparison["base_card_value"] = [config.paper_values.get(p, {}).get(q, np.nan)
+                                     for p, q in zip(comparison["pair"], comparison["parameter"])]
+    significance = _paper_significance(config, s.effects)
+    store_runs = store.runs(name + "/")
+    run_wall = float(store_runs["wall_time_s"].sum()) if "wall_time_s" in store_runs.columns else float("nan")
+    out = CalibrationOutcome(
+        name=name, config=config, screening=s, ascent=a, surface=rs, optimum=opt, verification=v, values=values,
+        roles=roles, flags=flags, comparison=comparison, significance=significance, direction=direction,
+        moving=list(a.region["name"]), notes=notes, wall_time_s=time.perf_counter() - start,
+        run_wall_time_s=run_wall, new_runs=store.count() - before, store_path=str(store.path))
+    for n_, t in {"flags": flags, "comparison": comparison, "significance": significance,
+                  "notes": pd.DataFrame({"note": notes})}.items():
+        store.put_table(name, n_, t)
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# outputs: card, CSV, JSON, HTML with SVG plots
+# --------------------------------------------------------------------------------------------
+def summary(outcome: CalibrationOutcome) -> dict:
+    c, v = outcome.config, outcome.verification.summary.iloc[0]
+    return json_safe({
+        "calibration": outcome.name, "component": c.component, "target_deg": c.target_deg,
+        "target_source": c.target_source, "n_particles": c.simulator.n_particles, "rolling": c.simulator.rolling,
+        "geometry": c.simulator.settings()["geometry"],
+        "values": outcome.values, "roles": outcome.roles, "moving": outcome.moving, "direction": outcome.direction,
+        "predicted_deg": float(outcome.optimum.chosen["predicted"].iloc[0]),
+        "verification": {k: v[k] for k in ("mean", "sd", "n", "band_low", "band_high", "target", "error",
+                                           "relative_error_percent")},
+        "verification_angles_deg": outcome.verification.runs[c.options["response"]].tolist(),
+        "within_1_deg": bool(abs(v["error"]) <= 1.0),
+        "out_of_measured_range": records(outcome.flags[outcome.flags["flag"]]),
+        "flags": records(outcome.flags), "extent": records(outcome.optimum.extent),
+        "significance": records(outcome.significance), "comparison": records(outcome.comparison),
+        "piles": int(len(outcome.screening.runs) + len(outcome.ascent.runs) + len(outcome.surface.runs)
+                     + len(outcome.verification.runs)),
+        "new_piles_this_run": outcome.new_runs, "wall_time_s": outcome.wall_time_s,
+        "run_wall_time_s": outcome.run_wall_time_s, "notes": outcome.notes, "store": outcome.store_path,
+        "config_sources": c.sources, "code_version": code_version(),
+    })
+
+
+def _stage_tables(outcome: CalibrationOutcome) -> dict[str, pd.DataFrame]:
+    s, a, rs, o, v = outcome.screening, outcome.ascent, outcome.surface, outcome.optimum, outcome.verification
+    factors = outcome.config.factors.copy()
+    factors["step"] = [outcome.config.steps[n] for n in factors["name"]]
+    factors["step_source"] = [outcome.config.step_sources[n] for n in factors["name"]]
+    return {"factors": factors, "screening_runs": s.runs, "screening_anova": s.anova,
+            "screening_statistics": s.statistics, "screening_effects": s.effects, "ascent_runs": a.runs,
+            "ascent_path": a.path, "surface_region": a.region, "held": a.held, "surface_runs": rs.runs,
+            "surface_anova": rs.anova, "surface_statistics": rs.statistics,
+            "surface_reduced_anova": rs.reduced_anova, "surface_reduced_coefficients": rs.reduced_coefficients,
+            "surface_reduced_actual_coefficients": rs.reduced_actual_coefficients,
+            "surface_elimination": rs.elimination, "optimum_extent": o.extent, "optimum_chosen": o.chosen,
+            "verification_runs": v.runs, "verification_summary": v.summary, "flags": outcome.flags,
+            "comparison": outcome.comparison, "significance": outcome.significance}
+
+
+def card_for(outcome: CalibrationOutcome) -> dict:
+    c = outcome.config
+    sim = c.simulator
+    pairs = calibrated_pairs(sim.materials(), c.factors, outcome.values)
+    tables = _stage_tables(outcome)
+    keep = ["factors", "screening_runs", "screening_anova", "screening_effects", "ascent_path", "surface_region",
+            "held", "surface_runs", "surface_reduced_anova", "surface_reduced_actual_coefficients", "optimum_extent",
+            "verification_runs", "flags", "significance"]
+    vs = outcome.verification.summary.iloc[0]
+    calibration = {
+        "component": c.component, "name": outcome.name,
+        "created": datetime.now(timezone.utc).isoformat(timespec="seconds"), "code_version": code_version(),
+        "target_deg": float(c.target_deg), "target_source": c.target_source, "response": c.options["response"],
+        "n_particles": int(sim.n_particles), "rolling": sim.rolling, "geometry": sim.settings()["geometry"],
+        "values": dict(outcome.values), "roles": dict(outcome.roles),
+        "predicted_deg": float(outcome.optimum.chosen["predicted"].iloc[0]), "optimum_rule": outcome.optimum.rule,
+        "verification": {k: float(vs[k]) for k in ("mean", "sd", "n", "band_low", "band_high", "error",
+                                                   "relative_error_percent")},
+        "out_of_measured_range": [f"{r.pair}.{r.parameter} = {r.value:.4g} ({r.status} {r.measured_low:g}-"
+                                  f"{r.measured_high:g})" for r in outcome.flags[outcome.flags["flag"]].itertuples()],
+        "notes": list(outcome.notes), "options": {k: v for k, v in c.options.items() if v is not None},
+        "tables": {k: table_record(tables[k]) for k in keep},
+    }
+    source = (f"reposelab calibrate --component {c.component} ({outcome.name}, {calibration['created']}): "
+              f"verified {vs['mean']:.2f} +- {vs['sd']:.2f} deg over {int(vs['n'])} piles vs {c.target_deg:g} deg")
+    return calibrated_card(sim.card_path, pairs, calibration, contact_set=sim.contact_set, source=source)
+
+
+def write_outputs(outcome: CalibrationOutcome, out_dir: str | Path) -> dict[str, str]:
+    """Card, CSV tables, summary.json, SVG plots and report.html into out_dir; returns the paths."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    files = {}
+    card_path = out / f"{outcome.config.component}_calibrated.toml"
+    card_path.write_text(card_toml(card_for(outcome), header=(
+        f"Material card written by `reposelab calibrate` ({outcome.name}).\n"
+        "[calibrated] holds the calibrated pair parameters; [base_calibrated] the base card's; "
+        "[calibration] what was run and how it verified.")), encoding="utf-8")
+    files["card"] = str(card_path)
+    tables_dir = out / "tables"
+    tables_dir.mkdir(exist_ok=True)
+    for n, t in _stage_tables(outcome).items():
+        t.to_csv(tables_dir / f"{n}.csv", index=False)
+    files["tables"] = str(tables_dir)
+    s = summary(outcome)
+    (out / "summary.json").write_text(json.dumps(s, indent=2, ensure_ascii=False), encoding="utf-8")
+    files["summary"] = str(out / "summary.json")
+    plots = _plots(outcome, out / "piles")
+    for n, svg in plots.items():
+        (out / f"{n}.svg").write_text(svg, encoding="utf-8")
+    (out / "report.html").write_text(_html(outcome, s, plots), encoding="utf-8")
+    files["report"] = str(out / "report.html")
+    return files
+
+
+class _Plot:
+    """A minimal SVG chart: linear axes, ticks, and marks added in data coordinates."""
+
+    def __init__(self, x_range, y_range, width=560, height=320, title="", x_label="", y_label="", y_ticks=True):
+        self.w, self.h, self.m = width, height, (48, 16, 34, 58)  # top, right, bottom, left
+        self.x0, self.x1 = x_range
+        self.y0, self.y1 = y_range
+        if self.x1 <= self.x0:
+            self.x1 = self.x0 + 1.0
+        if self.y1 <= self.y0:
+            self.y1 = self.y0 + 1.0
+        self.title, self.x_label, self.y_label, self.y_ticks = title, x_label, y_label, y_ticks
+        self.parts: list[str] = []
+
+    def px(self, x):
+        t, r, b, l = self.m
+        return l + (x - self.x0) / (self.x1 - self.x0) * (self.w - l - r)
+
+    def py(self, y):
+        t, r, b, l = self.m
+        return self.h - b - (y - self.y0) / (self.y1 - self.y0) * (self.h - t - b)
+
+    def add(self, text: str) -> None:
+        self.parts.append(text)
+
+    def line(self, xs, ys, color="#1f77b4", width=1.5, dash=""):
+        pts = " ".join(f"{self.px(x):.1f},{self.py(y):.1f}" for x, y in zip(xs, ys) if np.isfinite(x) and np.isfinite(y))
+        d = f' stroke-dasharray="{dash}"' if dash else ""
+        self.add(f'<polyline fill="none" stroke="{color}" stroke-width="{width}"{d} points="{pts}"/>')
+
+    def dots(self, xs, ys, color="#1f77b4", r=3.0, title=None):
+        for i, (x, y) in enumerate(zip(xs, ys)):
+            if np.isfinite(x) and np.isfinite(y):
+                tip = f"<title>{html.escape(title[i])}</title>" if title else ""
+                self.add(f'<circle cx="{self.px(x):.1f}" cy="{self.py(y):.1f}" r="{r}" fill="{color}">{tip}</circle>')
+
+    def hband(self, y_lo, y_hi, color="#2ca02c", opacity=0.12):
+        y_top, y_bot = self.py(min(max(y_hi, self.y0), self.y1)), self.py(min(max(y_lo, self.y0), self.y1))
+        self.add(f'<rect x="{self.px(self.x0):.1f}" y="{y_top:.1f}" width="{self.px(self.x1) - self.px(self.x0):.1f}" '
+                 f'height="{max(0.0, y_bot - y_top):.1f}" fill="{color}" opacity="{opacity}"/>')
+
+    def text(self, x, y, s, anchor="start", size=11, color="#333"):
+        self.add(f'<text x="{self.px(x):.1f}" y="{self.py(y):.1f}" font-size="{size}" fill="{color}" '
+                 f'text-anchor="{anchor}">{html.escape(s)}</text>')
+
+    def svg(self) -> str:
+        t, r, b, l = self.m
+        ticks = []
+        for v in _ticks(self.x0, self.x1):
+            ticks.append(f'<line x1="{self.px(v):.1f}" y1="{self.h - b}" x2="{self.px(v):.1f}" y2="{self.h - b + 4}" stroke="#555"/>'
+                         f'<text x="{self.px(v):.1f}" y="{self.h - b + 16}" font-size="10" text-anchor="middle">{v:g}</text>')
+        for v in (_ticks(self.y0, self.y1) if self.y_ticks else []):
+            ticks.append(f'<line x1="{l - 4}" y1="{self.py(v):.1f}" x2="{self.w - r}" y2="{self.py(v):.1f}" stroke="#eee"/>'
+                         f'<text x="{l - 6}" y="{self.py(v) + 3:.1f}" font-size="10" text-anchor="end">{v:g}</text>')
+        head = (f'<svg xmlns="http://www.w3.org/2000/svg" width="{self.w}" height="{self.h}" '
+                f'viewBox="0 0 {self.w} {self.h}" font-family="sans-serif">'
+                f'<rect width="100%" height="100%" fill="white"/>'
+                f'<text x="{l}" y="18" font-size="13" font-weight="bold">{html.escape(self.title)}</text>')
+        axes = (f'<line x1="{l}" y1="{self.h - b}" x2="{self.w - r}" y2="{self.h - b}" stroke="#555"/>'
+                f'<line x1="{l}" y1="{t}" x2="{l}" y2="{self.h - b}" stroke="#555"/>'
+                f'<text x="{(l + self.w - r) / 2:.0f}" y="{self.h - 4}" font-size="11" text-anchor="middle">'
+                f'{html.escape(self.x_label)}</text>'
+                f'<text x="12" y="{(t + self.h - b) / 2:.0f}" font-size="11" text-anchor="middle" '
+                f'transform="rotate(-90 12 {(t + self.h - b) / 2:.0f})">{html.escape(self.y_label)}</text>')
+        return head + "".join(ticks) + axes + "".join(self.parts) + "</svg>"
+
+
+def _ticks(lo: float, hi: float, n: int = 5) -> list[float]:
+    span = hi - lo
+    if not np.isfinite(span) or span <= 0:
+        return [lo]
+    raw = span / n
+    mag = 10 ** math.floor(math.log10(raw))
+    step = min((s * mag for s in (1, 2, 2.5, 5, 10) if s * mag >= raw), default=raw)
+    first = math.ceil(lo / step) * step
+    return [float(np.round(first + i * step, 10)) for i in range(int((hi - first) / step + 1e-9) + 1)]
+
+
+def _colour(value: float, lo: float, hi: float) -> str:
+    t = 0.0 if hi <= lo else min(1.0, max(0.0, (value - lo) / (hi - lo)))
+    r, g, b = int(40 + 215 * t), int(70 + 120 * (1 - abs(2 * t - 1))), int(255 - 215 * t)
+    return f"rgb({r},{g},{b})"
+
+
+def _plots(outcome: CalibrationOutcome, pile_dir: Path) -> dict[str, str]:
+    c = outcome.config
+    y = c.options["response"]
+    target = float(c.target_deg)
+    plots = {}
+    # Pareto of standardized effects
+    e = outcome.screening.effects.iloc[::-1].reset_index(drop=True)
+    lim = float(e["t_limit"].iloc[0])
+    bon = float(e["bonferroni_limit"].iloc[0])
+    xmax = max(float(e["abs_t"].max()), bon) * 1.7  # room for the labels right of the bars
+    p = _Plot((0, xmax), (-0.5, len(e) - 0.5), width=640, height=110 + 30 * len(e),
+              title="Screening: Pareto of |t| (standardized effects; red: significant)", x_label="|t|", y_label="",
+              y_ticks=False)
+    labels = {r.name: f"{r.name} {r.pair}.{r.parameter}" for r in c.factors.itertuples()}
+    for i, r in e.iterrows():
+        colour = "#d62728" if r["significant"] else "#999"
+        y_top, y_bot = p.py(i + 0.35), p.py(i - 0.35)
+        p.add(f'<rect x="{p.px(0):.1f}" y="{y_top:.1f}" width="{p.px(r["abs_t"]) - p.px(0):.1f}" '
+              f'height="{y_bot - y_top:.1f}" fill="{colour}"><title>effect {r["effect"]:.3g} deg, p {r["p"]:.3g}</title></rect>')
+        p.text(r["abs_t"] + 0.02 * xmax, i - 0.1, f"{labels.get(r['term'], r['term'])} ({'+' if r['effect'] > 0 else '-'})", size=10)
+    for v, dash in ((lim, "4 3"), (bon, "1 3")):
+        p.line([v, v], [-0.5, len(e) - 0.5], color="#333", width=1, dash=dash)
+    p.text(lim, len(e) - 0.55, f"t limit {lim:.2f}", size=9)
+    plots["pareto"] = p.svg()
+    # ascent path
+    path = outcome.ascent.path
+    ys = path["mean"].to_numpy(float)
+    lo_y, hi_y = min(ys.min(), target) - 2, max(ys.max(), target) + 2
+    p = _Plot((0.5, len(path) + 0.5), (lo_y, hi_y), title=f"Steepest {outcome.direction}: pile angle along the path",
+              x_label="step", y_label=f"{y}")
+    p.hband(target - 1, target + 1)
+    p.line([0.5, len(path) + 0.5], [target, target], color="#2ca02c", dash="5 3")
+    p.line(path["step"], ys)
+    moving = [m for m in outcome.moving if m in path.columns]
+    p.dots(path["step"], ys, title=[", ".join(f"{m}={r[m]:g}" for m in moving) + f": {r['mean']:.2f} deg"
+                                    for _, r in path.iterrows()])
+    fs = {r.name: r for r in c.factors.itertuples()}
+    for _, r in path.iterrows():
+        inside = all(fs[m].low - 1e-12 <= r[m] <= fs[m].high + 1e-12 for m in moving)
+        if not inside:
+            p.text(r["step"], lo_y + 0.5, "out", anchor="middle", size=9, color="#d62728")
+    p.text(0.6, target + 1.2, f"target {target:g} +- 1 deg", size=10, color="#2ca02c")
+    plots["ascent"] = p.svg()
+    # response surface: predicted angle over the two factors of largest effect
+    region = as_factors(outcome.ascent.region)
+    coef = outcome.surface.reduced_coefficients
+    if len(region) >= 2:
+        lin = coef.set_index("term")["coefficient"]
+        order = sorted(region, key=lambda f: -abs(float(lin.get(f.name, 0.0))))
+        fx, fy = order[0], order[1]
+        n = 40
+        g = np.linspace(-1, 1, n)
+        X, Y = np.meshgrid(g, g)
+        pts = pd.DataFrame({f.name: 0.0 for f in region}, index=range(n * n))
+        pts[fx.name], pts[fy.name] = X.ravel(), Y.ravel()
+        Z = predict(coef, pts).reshape(n, n)
+        p = _Plot((fx.low, fx.high), (fy.low, fy.high), width=520, height=420,
+                  title=f"Fitted surface, others at the centre ({y})", x_label=labels[fx.name], y_label=labels[fy.name])
+        dx, dy = (fx.high - fx.low) / n, (fy.high - fy.low) / n
+        zlo, zhi = float(Z.min()), float(Z.max())
+        for i in range(n):
+            for j in range(n):
+                x0, y0 = fx.low + j * dx, fy.low + i * dy
+                p.add(f'<rect x="{p.px(x0):.1f}" y="{p.py(y0 + dy):.1f}" width="{p.px(x0 + dx) - p.px(x0) + 0.5:.1f}" '
+                      f'height="{p.py(y0) - p.py(y0 + dy) + 0.5:.1f}" fill="{_colour(Z[i, j], zlo, zhi)}"/>')
+        cross = np.sign(Z - target)
+        xs, ys_ = [], []
+        for i in range(n - 1):
+            for j in range(n - 1):
+                if len({cross[i, j], cross[i + 1, j], cross[i, j + 1], cross[i + 1, j + 1]}) > 1:
+                    xs.append(fx.low + (j + 1) * dx)
+                    ys_.append(fy.low + (i + 1) * dy)
+        p.dots(xs, ys_, color="white", r=1.6)
+        runs = outcome.surface.runs
+        p.dots(runs[fx.name], runs[fy.name], color="black", r=2.5,
+               title=[f"{v:.2f} deg" for v in runs[y]])
+        ch = outcome.optimum.chosen.iloc[0]
+        p.dots([ch[fx.name]], [ch[fy.name]], color="#ff0", r=5, title=[f"chosen: predicted {ch['predicted']:.2f} deg"])
+        p.text(fx.low, fy.high, f" {zlo:.1f} (blue) .. {zhi:.1f} (red) deg; white: predicted = {target:g}", size=9,
+               color="#fff")
+        plots["surface"] = p.svg()
+    # verification
+    vr = outcome.verification.runs[y].to_numpy(float)
+    vs = outcome.verification.summary.iloc[0]
+    lo_y, hi_y = min(vr.min(), target) - 2, max(vr.max(), target) + 2
+    p = _Plot((0.5, len(vr) + 0.5), (lo_y, hi_y), width=420, title="Verification piles", x_label="replicate",
+              y_label=y)
+    p.hband(target - 1, target + 1)
+    p.line([0.5, len(vr) + 0.5], [target, target], color="#2ca02c", dash="5 3")
+    p.line([0.5, len(vr) + 0.5], [vs["mean"], vs["mean"]], color="#1f77b4", dash="2 2")
+    p.dots(np.arange(1, len(vr) + 1), vr, r=4, title=[f"{v:.2f} deg" for v in vr])
+    p.text(0.6, hi_y - 1, f"mean {vs['mean']:.2f} +- {vs['sd']:.2f} deg, target {target:g}", size=10)
+    plots["verification"] = p.svg()
+    # verification pile profiles from the snapshots, if this run saved them
+    profiles = []
+    for seed in outcome.verification.runs["seed"]:
+        f = pile_dir / f"pile_{int(seed)}.npz"
+        if f.is_file():
+            profiles.append(np.load(f))
+    if profiles:
+        rmax = max(float(np.hypot(d["positions_m"][:, 0], d["positions_m"][:, 1]).max()) for d in profiles) * 1e3
+        zmax = max(float((d["positions_m"][:, 2] + d["radii_m"]).max()) for d in profiles) * 1e3
+        p = _Plot((0, rmax), (0, zmax * 1.1), width=560, height=300, title="Verification piles: side view (all azimuths)",
+                  x_label="radius (mm)", y_label="height (mm)")
+        colours = ["#1f77b4", "#ff7f0e", "#2ca02c", "#9467bd", "#8c564b"]
+        for k, d in enumerate(profiles):
+            x = d["positions_m"]
+            r = np.hypot(x[:, 0], x[:, 1]) * 1e3
+            z = (x[:, 2] + d["radii_m"]) * 1e3
+            pick = np.random.default_rng(k).permutation(len(r))[:1200]
+            p.dots(r[pick], z[pick], color=colours[k % len(colours)], r=1.2)
+        plots["piles"] = p.svg()
+    return plots
+
+
+def _table_html(df: pd.DataFrame, digits: int = 4) -> str:
+    def cell(v):
+        if isinstance(v, (float, np.floating)):
+            return "" if not np.isfinite(v) else f"{v:.{digits}g}"
+        return html.escape(str(v))
+    head = "".join(f"<th>{html.escape(str(c))}</th>" for c in df.columns)
+    body = "".join("<tr>" + "".join(f"<td>{cell(v)}</td>" for v in row) + "</tr>" for row in df.itertuples(index=False))
+    return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+
+
+def _html(outcome: CalibrationOutcome, s: dict, plots: dict[str, str]) -> str:
+    c = outcome.config
+    v = s["verification"]
+    flagged = outcome.flags[outcome.flags["flag"]]
+    sections = [
+        f"<h1>Calibration {html.escape(outcome.name)}: {html.escape(c.component)}</h1>",
+        f"<p>Target {c.target_deg:g} deg ({html.escape(c.target_source)}); {c.simulator.n_particles} particles per "
+        f"pile, rolling model {html.escape(c.simulator.rolling)}, {s['piles']} piles "
+        f"({s['new_piles_this_run']} computed in this run, {outcome.wall_time_s:.0f} s; piles' own wall time "
+        f"{outcome.run_wall_time_s:.0f} s in all).</p>",
+        f"<p><b>Verification:</b> {v['mean']:.2f} &plusmn; {v['sd']:.2f} deg over {int(v['n'])} piles vs "
+        f"{c.target_deg:g} deg (error {v['error']:+.2f} deg, {v['relative_error_percent']:.1f}%); surface predicted "
+        f"{s['predicted_deg']:.2f} deg.</p>",
+        "<h2>Notes</h2><ul>" + "".join(f"<li>{html.escape(n)}</li>" for n in outcome.notes) + "</ul>",
+        "<h2>Calibrated values and the measured ranges (Tables 2-5)</h2>",
+        (f"<p style='color:#b00'><b>{len(flagged)} value(s) outside the measured ranges</b>: they compensate for "
+         "something the model lacks.</p>" if len(flagged) else "<p>All values inside the measured ranges.</p>"),
+        _table_html(outcome.comparison),
+        "<h2>Screening</h2>", plots.get("pareto", ""), _table_html(outcome.significance),
+        _table_html(outcome.screening.anova), _table_html(outcome.screening.runs),
+        f"<h2>Steepest {outcome.direction}</h2>", plots.get("ascent", ""), _table_html(outcome.ascent.path),
+        "<h2>Response surface</h2>", plots.get("surface", ""), "<h3>Reduced model (ANOVA, Type III)</h3>",
+        _table_html(outcome.surface.reduced_anova), _table_html(outcome.surface.reduced_statistics),
+        _table_html(outcome.surface.reduced_actual_coefficients), "<h3>Runs</h3>", _table_html(outcome.surface.runs),
+        f"<h2>Optimum ({html.escape(outcome.optimum.rule)})</h2>", _table_html(outcome.optimum.chosen),
+        "<h3>Extent of the target's level set (non-uniqueness)</h3>", _table_html(outcome.optimum.extent),
+        "<h2>Verification</h2>", plots.get("verification", ""), plots.get("piles", ""),
+        _table_html(outcome.verification.runs),
+        "<h2>Factors</h2>", _table_html(_stage_tables(outcome)["factors"]),
+    ]
+    style = ("body{font-family:sans-serif;max-width:1100px;margin:2em auto;color:#222}"
+             "table{border-collapse:collapse;margin:0.6em 0;font-size:12px}td,th{border:1px solid #ccc;"
+             "padding:2px 6px;text-align:right}th{background:#f3f3f3}svg{display:block;margin:0.6em 0}")
+    return (f"<!doctype html><html><head><meta charset='utf-8'><title>{html.escape(outcome.name)}</title>"
+            f"<style>{style}</style></head><body>" + "\n".join(sections) + "</body></html>\n")
+
+
+# --------------------------------------------------------------------------------------------
+# the command
+# --------------------------------------------------------------------------------------------
+def add_arguments(parser) -> None:
+    parser.add_argument("--component", choices=COMPONENTS, required=True, help="what is calibrated")
+    parser.add_argument("--config", help="TOML laid over assets/calibration/<component>.toml (same layout)")
+    parser.add_argument("--n", type=int, help="particles per pile (seed default 3000)")
+    parser.add_argument("--target", type=float, help="measured angle of repose, deg (default: the material card's)")
+    parser.add_argument("--material", help="base material card (default: the config's, Longgu 31)")
+    parser.add_argument("--store", default="runs/calib.sqlite", help="SQLite run store; rerunning resumes from it")
+    parser.add_argument("--name", help="calibration name in the store (default: component + rig fingerprint)")
+    parser.add_argument("--executor", choices=["local", "dask", "serial"], default="local",
+                        help="local worker processes (default), a Dask cluster, or this process")
+    parser.add_argument("--workers", type=int, help="piles run side by side (default: cores / threads)")
+    parser.add_argument("--scheduler", help="Dask scheduler address (default: a LocalCluster)")
+    parser.add_argument("--threads", type=int, default=1, help="numba threads per pile (default 1)")
+    parser.add_argument("--replicates", type=int, help="replicates of every design run (different random seeds)")
+    parser.add_argument("--verification-replicates", type=int, help="piles at the chosen point (default 3)")
+    parser.add_argument("--n-steps", type=int, help="initial steps of the ascent (paper: 5)")
+    parser.add_argument("--max-steps", type=int, help="longest ascent path")
+    parser.add_argument("--extend-by", type=int, help="steps added per extension of the path")
+    parser.add_argument("--max-moving", type=int, help="most factors carried into the ascent (paper: 3)")
+    parser.add_argument("--moving", help="comma-separated factors to move (default: the significant ones)")
+    parser.add_argument("--factors", help="comma-separated subset of the config's factors to screen, e.g. B,E")
+    parser.add_argument("--factor", action="append", default=[], metavar="NAME=PAIR.PARAM:LOW:HIGH",
+                        help="add or replace a factor, e.g. B=seed-seed.rolling_friction:0.05:0.3 (repeatable)")
+    parser.add_argument("--step", action="append", default=[], metavar="NAME=VALUE", help="ascent step of a factor")
+    parser.add_argument("--set", dest="assignments", action="append", default=[], metavar="PAIR.PARAM=VALUE",
+                        help="fix a pair parameter that is not a factor (repeatable)")
+    parser.add_argument("--geometry", action="append", default=[], metavar="FIELD=VALUE",
+                        help="rig geometry in SI, e.g. cylinder_inner_diameter_m=0.02 (LiftingCylinderGeometry fields)")
+    parser.add_argument("--rolling", help="rolling-resistance model (edem, relative, epsd, off)")
+    parser.add_argument("--alpha", type=float, help="significance level (default 0.05)")
+    parser.add_argument("--pb-runs", type=int, help="Plackett–Burman runs (default: smallest leaving 4 error df)")
+    parser.add_argument("--rule", choices=["nearest_centre", "desirability"], help="how the optimum is picked")
+    parser.add_argument("--seed", type=int, help="base random seed of the whole calibration")
+    parser.add_argument("--out", help="run folder (default: runs/<name>)")
+    parser.add_argument("--dry-run", action="store_true", help="print the set-up and exit without simulating")
+    parser.add_argument("--json", action="store_true", help="print the summary as JSON")
+
+
+def _pairs(items: list[str], what: str) -> list[tuple[str, str]]:
+    out = []
+    for item in items:
+        if "=" not in item:
+            raise ValueError(f"cannot read {what} {item!r}: write NAME=VALUE")
+        k, v = item.split("=", 1)
+        out.append((k.strip(), v.strip()))
+    return out
+
+
+def overrides_from_args(args) -> dict:
+    cal: dict = {}
+    for key in ("replicates", "verification_replicates", "n_steps", "max_steps", "extend_by", "max_moving", "alpha",
+                "pb_runs", "rule", "seed", "rolling"):
+        value = getattr(args, key, None)
+        if value is not None:
+            cal[key] = value
+    if args.n is not None:
+        cal["n_particles"] = args.n
+    if args.target is not None:
+        cal["target"] = {"value": float(args.target), "source": "--target"}
+    if args.material:
+        cal["material_card"] = str(Path(args.material).resolve())
+    if args.moving:
+        cal["moving"] = [m.strip() for m in args.moving.split(",") if m.strip()]
+    cal["threads"] = int(args.threads)
+    out: dict = {"calibration": cal}
+    factors: dict = {}
+    for name, spec in _pairs(args.factor, "--factor"):
+        try:
+            target, low, high = spec.split(":")
+            a, b, parameter = parse_pair_parameter(target)
+            factors[name] = {"pair": f"{a}-{b}", "parameter": parameter, "low": float(low), "high": float(high),
+                             "source": "--factor"}
+        except ValueError:
+            raise ValueError(f"cannot read --factor {name}={spec}: write NAME=PAIR.PARAM:LOW:HIGH, "
+                             "e.g. B=seed-seed.rolling_friction:0.05:0.3") from None
+    if args.factors:
+        factors["only"] = [f.strip() for f in args.factors.split(",") if f.strip()]
+    if factors:
+        out["factors"] = factors
+    if args.step:
+        out["steps"] = {"values": {k: float(v) for k, v in _pairs(args.step, "--step")}}
+    if args.assignments:
+        out["fixed"] = {k: float(v) for k, v in _pairs(args.assignments, "--set")}
+    if args.geometry:
+        known = set(LiftingCylinderGeometry.__dataclass_fields__)
+        geometry = {}
+        for k, v in _pairs(args.geometry, "--geometry"):
+            if k not in known:
+                raise ValueError(f"--geometry {k}: unknown field; known: {', '.join(sorted(known))}")
+            geometry[k] = float(v)
+        out["geometry"] = geometry
+    return out
+
+
+def make_executor(kind: str, workers: int | None, threads: int, scheduler: str | None, log: Log):
+    progress = lambda done, total: log(f"  pile {done}/{total} done")
+    if workers is not None and workers < 1:
+        raise ValueError(f"--workers must be at least 1, got {workers}")
+    if kind == "serial":
+        return SerialExecutor(progress=progress), None
+    n = workers or max(1, (os.cpu_count() or 1) // max(1, threads))
+    if kind == "local":
+        return ProcessExecutor(max_workers=n, progress=progress), None
+    try:
+        from distributed import Client, LocalCluster
+    except ImportError:
+        raise ValueError("--executor dask needs the dask extra: pip install -e '.[dask]'") from None
+    if scheduler:
+        client = Client(scheduler)
+    else:
+        client = Client(LocalCluster(n_workers=n, threads_per_worker=1, processes=True))
+    return DaskExecutor(client, progress=progress), client
+
+
+def describe_setup(config: CalibrationConfig, name: str) -> dict:
+    f = config.factors.copy()
+    f["step"] = [config.steps[n] for n in f["name"]]
+    f["step_source"] = [config.step_sources[n] for n in f["name"]]
+    return json_safe({"calibration": name, "component": config.component, "target_deg": config.target_deg,
+                      "target_source": config.target_source, "simulator": config.simulator.settings(),
+                      "options": config.options, "factors": records(f), "notes": config.notes,
+                      "config_sources": config.sources})
+
+
+def run(args) -> int:
+    config = load_calibration_config(args.component, args.config, overrides_from_args(args))
+    name = args.name or f"{config.component}-{config.simulator.fingerprint()}"
+    if args.dry_run:
+        d = describe_setup(config, name)
+        if args.json:
+            print(json.dumps(d, indent=2, ensure_ascii=False))
+        else:
+            f = config.factors.copy()
+            f["step"] = [config.steps[n] for n in f["name"]]
+            print(f"{name}: target {config.target_deg} deg ({config.target_source})")
+            print(text_table(f[["name", "pair", "parameter", "low", "high", "step", "level_source"]]))
+            for n in config.notes:
+                print(f"- {n}")
+        return 0
+    store_path = Path(args.store)
+    store_path.parent.mkdir(parents=True, exist_ok=True)
+    out_dir = Path(args.out) if args.out else store_path.parent / name
+    config.simulator = replace(config.simulator, snapshot_dir=str(out_dir / "piles"))
+    executor, client = make_executor(args.executor, args.workers, args.threads, args.scheduler, _stderr)
+    try:
+        with RunStore(store_path) as store:
+            outcome = run_calibration(config, store, executor, calibration=name)
+    finally:
+        if client is not None:
+            client.close()
+    files = write_outputs(outcome, out_dir)
+    s = summary(outcome) | {"files": files}
+    if args.json:
+        print(json.dumps(s, indent=2, ensure_ascii=False))
+    else:
+        v = s["verification"]
+        print(f"{name}: {config.component} calibrated in {outcome.wall_time_s:.0f} s ({outcome.new_runs} new piles)")
+        for n, x in outcome.values.items():
+            r = outcome.flags.set_index("name").loc[n]
+            mark = f"  <- {r['status']} measured {r['measured_low']:g}-{r['measured_high']:g}" if r["flag"] else ""
+            print(f"  {n} {r['pair']}.{r['parameter']} = {x:.4g} ({outcome.roles[n]}){mark}")
+        print(f"verification {v['mean']:.2f} +- {v['sd']:.2f} deg over {v['n']} piles vs target {config.target_deg:g} "
+              f"(error {v['error']:+.2f} deg)")
+        for n in outcome.notes:
+            print(f"- {n}")
+        print(f"card {files['card']}; report {files['report']}")
+    return 0

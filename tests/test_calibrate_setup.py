@@ -1,0 +1,157 @@
+"""Calibration set-up and the extended path, without DEM: the defaults come from the paper's tables,
+the ascent follows the path past the screening region as far as the target needs, stops at
+physical limits, and values outside the measured ranges of Tables 2-5 are flagged."""
+import pickle
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from app.commands.calibrate import run_calibration
+from dem.rigs.calibration import (PileSimulator, load_calibration_config, paper_table07, paper_table10_steps,
+                                  range_flags)
+from doe.paper import pb_factors, text_claims
+from doe.reproduce import reproduce_paper
+from doe.runstore import RunStore
+
+
+def test_seed_defaults_are_table7_levels_and_table10_steps_through_the_label_swap():
+    cfg = load_calibration_config("seed")
+    t7, names = pb_factors()
+    f = cfg.factors.set_index("name")
+    assert list(f.index) == [x.name for x in t7]
+    for x in t7:
+        assert (f.loc[x.name, "low"], f.loc[x.name, "high"]) == (x.low, x.high)
+    # the config's mapping of Table 10's printed labels is the one doe.reproduce finds from the text
+    mapping = reproduce_paper()["factor_labels"]["mapping"]
+    assert mapping == {"C": "B", "D": "E", "E": "C"}
+    printed = text_claims()["ascent_start_and_steps"]["step_sizes"]  # in Table 10's labels
+    assert {mapping[k]: v for k, v in printed.items()} == {k: cfg.steps[k] for k in ("B", "E", "C")}
+    assert paper_table10_steps() == printed
+    # each printed step is a quarter of its Table 7 range: the rule the others follow
+    for letter in ("B", "E", "C"):
+        low, high, _ = paper_table07()[letter]
+        assert cfg.steps[letter] == pytest.approx((high - low) / 4)
+    for letter in ("A", "D", "F"):
+        assert cfg.steps[letter] == pytest.approx((f.loc[letter, "high"] - f.loc[letter, "low"]) / 4)
+    pairs = dict(zip(f.index, zip(f["pair"], f["parameter"])))
+    assert pairs == {"A": ("seed-seed", "static_friction"), "B": ("seed-seed", "rolling_friction"),
+                     "C": ("seed-seed", "restitution"), "D": ("seed-steel", "static_friction"),
+                     "E": ("seed-steel", "rolling_friction"), "F": ("seed-steel", "restitution")}
+    assert cfg.target_deg == 27.34 and cfg.options["n_steps"] == 5 and cfg.options["verification_replicates"] == 3
+
+
+def test_other_components_take_their_levels_from_the_measured_ranges():
+    for component, pair in (("cluster", "cluster-cluster"), ("stalk", "stalk-steel")):
+        cfg = load_calibration_config(component)
+        f = cfg.factors.set_index(["pair", "parameter"])
+        low, high = cfg.measured_ranges["static_friction"][pair]
+        assert (f.loc[(pair, "static_friction"), "low"], f.loc[(pair, "static_friction"), "high"]) == (low, high)
+        assert any("measured ranges of Tables 2-5" in n for n in cfg.notes)
+    mixture = load_calibration_config("mixture")
+    assert mixture.target_deg is None  # the paper measured no mixture angle
+    assert set(mixture.factors["pair"]) == {"seed-cluster", "seed-stalk", "cluster-stalk"}
+
+
+def test_config_file_and_overrides_layer_over_the_defaults(tmp_path):
+    f = tmp_path / "my.toml"
+    f.write_text('[calibration]\nn_particles = 500\n[factors]\nonly = ["B", "E"]\n'
+                 'B = { pair = "seed-seed", parameter = "rolling_friction", low = 0.05, high = 0.3 }\n'
+                 '[geometry]\ncylinder_inner_diameter_m = 0.03\n')
+    cfg = load_calibration_config("seed", f, {"steps": {"values": {"E": 0.02}}, "fixed": {"seed-steel.static_friction": 0.6}})
+    assert list(cfg.factors["name"]) == ["B", "E"]
+    assert cfg.factors.set_index("name").loc["B", "high"] == 0.3
+    assert cfg.steps == {"B": pytest.approx(0.0625), "E": 0.02}
+    sim = cfg.simulator
+    assert sim.n_particles == 500 and sim.geometry.cylinder_inner_diameter_m == 0.03
+    assert sim.materials().pair("seed", "steel").static_friction == 0.6
+    assert sim.materials({"B": 0.2}).pair("seed", "seed").rolling_friction == 0.2
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[calibration]\ncomponent = "stalk"\n')
+    with pytest.raises(ValueError, match="stalk"):
+        load_calibration_config("seed", bad)
+
+
+def test_pile_simulator_pickles_and_its_fingerprint_tracks_the_rig():
+    sim = load_calibration_config("seed").simulator
+    again = pickle.loads(pickle.dumps(sim))
+    assert again == sim and again.fingerprint() == sim.fingerprint()
+    from dataclasses import replace
+    assert replace(sim, n_particles=1000).fingerprint() != sim.fingerprint()
+    assert replace(sim, threads=2).fingerprint() == sim.fingerprint()  # threads do not change a pile
+    with pytest.raises(ValueError, match="not factors"):
+        sim(pd.DataFrame({"Z": [0.1], "seed": [1]}))
+    with pytest.raises(ValueError, match="component"):
+        replace(sim, component="chaff")
+
+
+class LinearLaw:
+    """angle = intercept + sum slope_i * factor_i (actual units) + seeded noise: a rig stand-in."""
+
+    def __init__(self, intercept, slopes, noise_sd=0.0):
+        self.intercept, self.slopes, self.noise_sd = intercept, slopes, noise_sd
+
+    def __call__(self, runs):
+        y = self.intercept + sum(s * runs[n].to_numpy(float) for n, s in self.slopes.items())
+        y = y + np.array([np.random.default_rng(int(s)).normal(0, self.noise_sd) for s in runs["seed"]])
+        return pd.DataFrame({"angle_of_repose_deg": y}, index=runs.index)
+
+    def mean(self, values):
+        return self.intercept + sum(s * values[n] for n, s in self.slopes.items())
+
+
+def _quiet(_):
+    pass
+
+
+def test_the_path_runs_past_the_screening_region_until_it_brackets_the_target(tmp_path):
+    from doe.executors import SerialExecutor
+
+    cfg = load_calibration_config("seed")
+    # rolling friction raises the angle; the target lies far beyond Table 7's rolling ranges
+    law = LinearLaw(6.0, {"B": 80.0, "E": 100.0}, noise_sd=0.2)
+    cfg.simulator = law
+    with RunStore(tmp_path / "s.sqlite") as store:
+        out = run_calibration(cfg, store, SerialExecutor(), calibration="law", log=_quiet)
+        sig = out.screening.effects.set_index("term")
+        assert set(sig.index[sig["significant"]]) == {"B", "E"}
+        assert out.moving == ["B", "E"] and out.direction == "ascent"
+        path = out.ascent.path
+        assert len(path) > 5  # extended beyond the paper's five steps
+        err = path["error"].to_numpy()
+        assert (np.sign(err[:-1]) != np.sign(err[1:])).any()  # the target is bracketed
+        assert out.values["B"] > 0.09 and out.values["E"] > 0.05  # beyond the screening region
+        assert any("extended" in n for n in out.notes) and any("outside the screening region" in n for n in out.notes)
+        v = out.verification.summary.iloc[0]
+        assert abs(law.mean(out.values) - 27.34) < 0.3 and abs(v["error"]) < 0.5
+        flags = out.flags.set_index("name")
+        assert flags.loc["B", "status"] == "above" and flags.loc["E", "status"] == "above"
+        assert not flags.loc[["A", "C", "D", "F"], "flag"].any()  # held at the centre, inside Tables 2-5
+        assert out.roles == {"B": "calibrated", "E": "calibrated", "A": "held", "C": "held", "D": "held", "F": "held"}
+        n_piles = store.count()
+        again = run_calibration(cfg, store, SerialExecutor(), calibration="law", log=_quiet)
+        assert again.new_runs == 0 and store.count() == n_piles and again.values == out.values
+
+
+def test_the_path_stops_at_a_physical_limit_and_the_optimum_says_the_target_is_out_of_reach(tmp_path):
+    from doe.executors import SerialExecutor
+
+    cfg = load_calibration_config("seed", overrides={
+        "factors": {"only": ["B", "E"]}, "steps": {"values": {"B": 0.5}},
+        "calibration": {"moving": ["B", "E"], "verification_replicates": 2}})
+    cfg.simulator = LinearLaw(5.0, {"B": 5.0, "E": 1.0}, noise_sd=0.05)  # 15 deg at most before mu_r = 2
+    with RunStore(tmp_path / "s.sqlite") as store:
+        out = run_calibration(cfg, store, SerialExecutor(), calibration="limit", log=_quiet)
+    assert len(out.ascent.path) == 4 and out.ascent.path["B"].max() <= 2.0  # 0.01 + 4 x 0.5 would pass 2.0
+    assert any("physical limits" in n for n in out.notes)
+    assert any("comes closest" in n for n in out.notes)
+    assert out.optimum.chosen["predicted"].iloc[0] < 27.34 - 5
+
+
+def test_range_flags_name_side_and_measured_range():
+    cfg = load_calibration_config("seed")
+    values = {"A": 0.6, "B": 0.2, "C": 0.30, "D": 0.55, "E": 0.04, "F": 0.425}
+    f = range_flags(values, cfg.factors, cfg.measured_ranges).set_index("name")
+    assert f.loc["B", "status"] == "above" and f.loc["B", "measured_high"] == 0.07
+    assert f.loc["C", "status"] == "below" and f.loc["C", "outside_screening"]
+    assert f.loc["E", "status"] == "inside" and not f.loc["E", "flag"]
