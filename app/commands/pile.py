@@ -38,6 +38,10 @@ def add_arguments(parser) -> None:
     parser.add_argument("--cylinder-diameter-mm", type=float, default=d.cylinder_inner_diameter_m * 1e3)
     parser.add_argument("--cylinder-height-mm", type=float, default=d.cylinder_height_m * 1e3)
     parser.add_argument("--fill-top-mm", type=float, default=d.fill_top_m * 1e3, help="top of the insertion region")
+    parser.add_argument("--fill-bottom-mm", type=float, default=d.fill_bottom_m * 1e3,
+                        help="bottom of the insertion region (raise it for a taller pour)")
+    parser.add_argument("--base-diameter-mm", type=float, default=0.0,
+                        help="0: infinite plate (default); >0: fixed-base disc of this diameter")
     parser.add_argument("--fill-time-s", type=float, default=d.fill_time_s)
     parser.add_argument("--lift-speed-m-s", type=float, default=d.lift_speed_m_s)
     parser.add_argument("--lift-height-mm", type=float, default=d.lift_height_m * 1e3)
@@ -52,8 +56,9 @@ def add_arguments(parser) -> None:
 def geometry_from_args(args) -> LiftingCylinderGeometry:
     return LiftingCylinderGeometry(
         cylinder_inner_diameter_m=args.cylinder_diameter_mm * 1e-3, cylinder_height_m=args.cylinder_height_mm * 1e-3,
-        fill_top_m=args.fill_top_mm * 1e-3, fill_time_s=args.fill_time_s, lift_speed_m_s=args.lift_speed_m_s,
-        lift_height_m=args.lift_height_mm * 1e-3, rest_max_s=args.rest_max_s)
+        fill_top_m=args.fill_top_mm * 1e-3, fill_bottom_m=args.fill_bottom_mm * 1e-3, fill_time_s=args.fill_time_s,
+        lift_speed_m_s=args.lift_speed_m_s, lift_height_m=args.lift_height_mm * 1e-3, rest_max_s=args.rest_max_s,
+        base_diameter_m=args.base_diameter_mm * 1e-3)
 
 
 def seed_radius_m(card_path) -> float:

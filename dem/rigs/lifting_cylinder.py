@@ -25,7 +25,17 @@ from dem.materials import MaterialSet
 from dem.measure import PileAngle, measure_pile_angle
 from dem.simulation import Simulation
 from dem.state import State, spheres
-from dem.walls import Cylinder, Plane
+from dem.walls import Cylinder, Plane, TriangleMesh
+
+
+def disc_mesh(radius_m: float, segments: int = 96):
+    """A flat disc at z = 0 as a triangle fan (trimesh)."""
+    import trimesh
+
+    phi = np.linspace(0.0, 2 * np.pi, segments, endpoint=False)
+    vertices = np.vstack([[0.0, 0.0, 0.0], np.column_stack([radius_m * np.cos(phi), radius_m * np.sin(phi), np.zeros(segments)])])
+    faces = np.column_stack([np.zeros(segments, dtype=np.int64), 1 + np.arange(segments), 1 + (np.arange(segments) + 1) % segments])
+    return trimesh.Trimesh(vertices=vertices, faces=faces, process=False)
 
 
 @dataclass(frozen=True)
@@ -33,12 +43,14 @@ class LiftingCylinderGeometry:
     cylinder_inner_diameter_m: float = 0.020
     cylinder_height_m: float = 0.090
     cylinder_gap_m: float = 0.0002          # bottom edge above the plate
+    fill_bottom_m: float = 0.002            # insertion region bottom (higher: a taller pour)
     fill_top_m: float = 0.086               # insertion region top
     fill_time_s: float = 0.40
     lift_speed_m_s: float = 0.05
     lift_height_m: float = 0.050
     rest_max_s: float = 0.50
     settle_ke_ratio: float = 1e-4
+    base_diameter_m: float = 0.0            # 0: an infinite plate; > 0: a fixed-base disc of this diameter
 
     def validate(self) -> None:
         for name, value in asdict(self).items():
@@ -46,6 +58,10 @@ class LiftingCylinderGeometry:
                 raise ValueError(f"geometry {name} = {value} must be a finite number >= 0")
         if self.cylinder_inner_diameter_m <= 0 or self.cylinder_height_m <= 0 or self.lift_speed_m_s <= 0:
             raise ValueError("cylinder diameter, height and lift speed must be > 0")
+        if self.fill_bottom_m >= self.fill_top_m:
+            raise ValueError(f"fill bottom {self.fill_bottom_m} m must lie below the fill top {self.fill_top_m} m")
+        if 0 < self.base_diameter_m < self.cylinder_inner_diameter_m:
+            raise ValueError("a fixed-base disc must be at least as wide as the cylinder")
         if self.fill_top_m > self.cylinder_height_m + self.cylinder_gap_m:
             raise ValueError(f"fill top {self.fill_top_m} m is above the cylinder top "
                              f"{self.cylinder_height_m + self.cylinder_gap_m} m")
@@ -248,13 +264,18 @@ class LiftingCylinderTest:
         r_cyl = 0.5 * geometry.cylinder_inner_diameter_m
         bounding = pour.bounding_radii()
         self.particle_diameter_m = float(np.mean(2 * bounding))
-        centres = pack_cylinder(bounding, r_cyl, 0.002, geometry.fill_top_m, rng)
+        centres = pack_cylinder(bounding, r_cyl, geometry.fill_bottom_m, geometry.fill_top_m, rng)
         state, bodies = build_particles(pour, materials, centres, rng)
         self.cylinder = Cylinder(base=np.array([0.0, 0.0, geometry.cylinder_gap_m]), axis=np.array([0.0, 0.0, 1.0]),
                                  radius=r_cyl, length=geometry.cylinder_height_m, material=wall_material)
-        self.plate = Plane(point=np.zeros(3), normal=np.array([0.0, 0.0, 1.0]), material=wall_material)
-        self.sim = Simulation(state, materials, model, walls=[self.plate, self.cylinder], dt_fraction=dt_fraction,
-                              bodies=bodies)
+        if geometry.base_diameter_m > 0:
+            # fixed base: a steel disc; what rolls off falls to a catch plate far below
+            self.plate = Plane(point=np.array([0.0, 0.0, -0.05]), normal=np.array([0.0, 0.0, 1.0]), material=wall_material)
+            walls = [self.plate, self.cylinder, TriangleMesh(disc_mesh(0.5 * geometry.base_diameter_m), material=wall_material)]
+        else:
+            self.plate = Plane(point=np.zeros(3), normal=np.array([0.0, 0.0, 1.0]), material=wall_material)
+            walls = [self.plate, self.cylinder]
+        self.sim = Simulation(state, materials, model, walls=walls, dt_fraction=dt_fraction, bodies=bodies)
         self.phase = "ready"
         self.phase_end_times: dict[str, float] = {}
 
@@ -296,7 +317,8 @@ class LiftingCylinderTest:
         self.phase = "done"
         wall = time.perf_counter() - start
         s = sim.state
-        pile = measure_pile_angle(s.x, s.radius, bin_m=self.particle_diameter_m)
+        on_base = s.x[:, 2] > -s.radius  # spill below a fixed base is not part of the pile
+        pile = measure_pile_angle(s.x[on_base], s.radius[on_base], bin_m=self.particle_diameter_m)
         return PileResult(
             angle_of_repose_deg=pile.angle_deg, angles_by_side_deg=pile.angles_by_side_deg, angle_sd_deg=pile.sd_deg,
             cone_angle_deg=pile.cone_angle_deg, pile_height_m=pile.height_m, toe_radius_m=pile.toe_radius_m,
