@@ -337,7 +337,9 @@ class PipelineSession:
             if store is not None:
                 store.close()
         self.results[stage] = res
-        self.views[stage] = self._view(stage, res)
+        done = self._view(stage, res)
+        done.progress = view.progress
+        self.views[stage] = done
         self.running = None
         self.on_change()
         return self.views[stage]

@@ -19,6 +19,7 @@ import math
 import queue
 import threading
 import time
+import zipfile
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
@@ -26,7 +27,7 @@ import numpy as np
 
 from dem.contact import ContactModel
 from dem.materials import MaterialSet
-from dem.rigs.lifting_cylinder import LiftingCylinderGeometry, LiftingCylinderTest, PileResult
+from dem.rigs.lifting_cylinder import LiftingCylinderGeometry, LiftingCylinderTest, PileResult, Pour
 
 STATES = ("idle", "running", "paused", "done", "stopped", "error")
 MAX_RECORDING_BYTES = 64 * 1024 * 1024
@@ -77,7 +78,8 @@ class Frame:
     cylinder_length_m: float
     kinetic_energy_j: float
     steps_per_s: float
-    orientations_wxyz: np.ndarray | None = None   # (n,4) for clumps; None: spheres need none
+    orientations_wxyz: np.ndarray | None = None   # (n,4) per body for a per-template view; None: spheres
+    material: np.ndarray | None = None            # (n,) int8, row of the pair table (colours)
 
 
 class LatestFrame:
@@ -140,6 +142,7 @@ class PileRecording:
     cylinder_base: list = field(default_factory=list)
     kinetic_energy: list = field(default_factory=list)
     radii_m: np.ndarray | None = None
+    material: np.ndarray | None = None
     cylinder_radius_m: float = 0.0
     cylinder_length_m: float = 0.0
     angle_deg: float = float("nan")
@@ -152,6 +155,7 @@ class PileRecording:
     def add(self, frame: Frame) -> None:
         if self.radii_m is None:
             self.radii_m = frame.radii_m.copy()
+            self.material = None if frame.material is None else frame.material.copy()
             self.cylinder_radius_m, self.cylinder_length_m = frame.cylinder_radius_m, frame.cylinder_length_m
         self.times_s.append(frame.time_s)
         self.steps.append(frame.step)
@@ -168,7 +172,7 @@ class PileRecording:
                      positions_m=self.positions[i], radii_m=self.radii_m,
                      cylinder_base_m=self.cylinder_base[i], cylinder_radius_m=self.cylinder_radius_m,
                      cylinder_length_m=self.cylinder_length_m, kinetic_energy_j=float(self.kinetic_energy[i]),
-                     steps_per_s=float("nan"))
+                     steps_per_s=float("nan"), material=self.material)
 
     def to_bytes(self) -> bytes:
         buf = io.BytesIO()
@@ -191,6 +195,8 @@ class PileRecording:
                     steps=np.array(self.steps, dtype=np.int64), phases=np.array(self.phases, dtype="U8"),
                     positions_m=np.stack(self.positions).astype(np.float32), radii_m=self.radii_m.astype(np.float32),
                     cylinder_base_m=np.stack(self.cylinder_base), kinetic_energy_j=np.array(self.kinetic_energy),
+                    material=(np.zeros(len(self.radii_m), np.int8) if self.material is None
+                              else self.material.astype(np.int8)),
                     cylinder=np.array([self.cylinder_radius_m, self.cylinder_length_m]),
                     angle_deg=np.array(self.angle_deg), sides=sides,
                     meta_keys=np.array(list(self.meta), dtype="U64"),
@@ -213,12 +219,14 @@ class PileRecording:
                   and len(data["kinetic_energy_j"]) == k and np.isfinite(x).all())
             if not ok:
                 raise ValueError("inconsistent array shapes")
-        except (KeyError, ValueError, OSError, EOFError) as err:
+        except (KeyError, ValueError, OSError, EOFError, zipfile.BadZipFile) as err:
             raise ValueError(f"{name} is not a reposelab pile recording (.npz saved by the Pile tab): {err}") from None
         rec = cls(times_s=[float(t) for t in data["times_s"]], steps=[int(s) for s in data["steps"]],
                   phases=[str(p) for p in data["phases"]], positions=list(x.astype(np.float32)),
                   cylinder_base=list(data["cylinder_base_m"]), kinetic_energy=[float(e) for e in data["kinetic_energy_j"]],
-                  radii_m=radii.astype(np.float32), cylinder_radius_m=float(data["cylinder"][0]),
+                  radii_m=radii.astype(np.float32),
+                  material=data["material"].astype(np.int8) if "material" in data.files else None,
+                  cylinder_radius_m=float(data["cylinder"][0]),
                   cylinder_length_m=float(data["cylinder"][1]), angle_deg=float(data["angle_deg"]),
                   sides=[Generatrix(*map(float, row)) for row in data["sides"]],
                   meta=dict(zip([str(k) for k in data["meta_keys"]], [str(v) for v in data["meta_values"]])))
@@ -292,15 +300,20 @@ class PileRunner:
         return self._state in ("running", "paused")
 
     def start(self, materials: MaterialSet, model: ContactModel, settings: PileSettings, radius_m: float,
-              stop_at_step: int | None = None) -> None:
-        """Build the test here (bad settings raise ValueError at once), then run it in a thread."""
+              stop_at_step: int | None = None, pour: Pour | None = None) -> None:
+        """Build the test here (bad settings raise ValueError at once), then run it in a thread.
+        pour: what to pour instead of seed spheres (a mixture: dem's Pour.population); its
+        clusters and stalks become rigid clumps."""
         if self.busy:
             raise ValueError("a pile run is in progress; pause or reset it first")
-        settings.validate()
+        if pour is None:
+            settings.validate()
+        else:
+            replace(settings, component="seed").validate()
         test = LiftingCylinderTest(materials, model, n_particles=int(settings.n_particles), seed=int(settings.seed),
                                    component=settings.component, radius_m=float(radius_m),
                                    radius_sd_m=float(settings.radius_sd_mm) * 1e-3, geometry=settings.geometry(),
-                                   dt_fraction=float(settings.dt_fraction))
+                                   dt_fraction=float(settings.dt_fraction), pour=pour)
         self._commands = queue.Queue()
         self.test, self.settings, self.result, self.error = test, settings, None, None
         self.stop_at_step = stop_at_step
@@ -367,23 +380,36 @@ class PileRunner:
         want_ke = force or t >= self._next_ke_t
         if not (want_frame or want_rec or want_ke):
             return
-        ke = state.kinetic_energy()
+        ke = sim.kinetic_energy()  # spheres and clump bodies
         if want_ke:
             self._next_ke_t = t + self.ke_every_s
             self.ke_history[0].append(t)
             self.ke_history[1].append(ke)
         if not (want_frame or want_rec):
             return
-        pos = np.empty((state.n, 3), dtype=np.float32)
-        pos[state.ids] = state.x
+        # rows in id order (the engine re-sorts rows spatially); clump spheres are drawn as the
+        # spheres they are, at the positions the body layer gave them this step
+        if state.ids.max() == state.n - 1:
+            order = None
+            pos = np.empty((state.n, 3), dtype=np.float32)
+            pos[state.ids] = state.x
+        else:
+            order = np.argsort(state.ids)
+            pos = state.x[order].astype(np.float32)
         if self._seq == 0 or force:
+            take = (lambda a: a[order]) if order is not None else None
             self._radii = np.empty(state.n, dtype=np.float32)
-            self._radii[state.ids] = state.radius
+            self._mat = np.empty(state.n, dtype=np.int8)
+            if take is None:
+                self._radii[state.ids] = state.radius
+                self._mat[state.ids] = state.material
+            else:
+                self._radii[:], self._mat[:] = take(state.radius), take(state.material)
         self._seq += 1
         frame = Frame(seq=self._seq, step=int(step), time_s=float(t), phase=test.phase, positions_m=pos,
                       radii_m=self._radii, cylinder_base_m=sim.walls.geom[1, 0:3].copy(),
                       cylinder_radius_m=float(sim.walls.geom[1, 6]), cylinder_length_m=float(sim.walls.geom[1, 7]),
-                      kinetic_energy_j=ke, steps_per_s=self._rate)
+                      kinetic_energy_j=ke, steps_per_s=self._rate, material=self._mat)
         if want_frame:
             self._last_pub = now
             self.mailbox.put(frame)
@@ -398,6 +424,7 @@ class PileRunner:
             self.pair_tables_applied += 1
         elif cmd == "pause":
             self._state = "paused"
+            self._publish(self.test.sim.step_count, self.test.sim.state, force=True)  # show where it stopped
         elif cmd == "resume":
             self._state = "running"
         elif cmd == "stop":

@@ -1,0 +1,275 @@
+"""GUI state without a browser or server: contacts, particles, the pile runner, recordings,
+calibration stages, tables and charts."""
+import io
+import math
+import tomllib
+
+import numpy as np
+import pandas as pd
+import pytest
+import trimesh
+
+from app.gui import cardfile
+from app.gui.calibration import (STAGE_KEYS, PaperStages, PipelineSession, PipelineSettings, paper_factors,
+                                 paper_stages_for, paper_surrogate, stage_text)
+from app.gui.charts import contour_image, level_segments
+from app.gui.contacts import MAX_CARD_BYTES, PRESETS, ContactsModel, load_material_card_from_text
+from app.gui.engine import Frame, PileRecording, PileRunner, PileSettings, generatrices
+from app.gui.particles import MAX_MESH_BYTES, ParticlesModel
+from app.gui.tables import markdown_table, pareto_html
+from dem.contact import P_BETA, P_MU_R, P_MU_S, damping_ratio_from_restitution
+from dem.materials import PAIR_PARAMETERS, load_card_table
+from doe.synthetic import PolynomialLaw
+
+SMALL = PileSettings(n_particles=120, fill_time_s=0.03, lift_speed_m_s=0.5, rest_max_s=0.02)
+
+
+@pytest.fixture(scope="module")
+def paper():
+    return paper_stages_for(load_card_table())
+
+
+# ---- contacts -------------------------------------------------------------------------------
+def test_every_pair_parameter_with_its_measured_range():
+    c = ContactsModel()
+    card = load_card_table()
+    rows = c.rows()
+    assert len(c.pairs()) == 9 and len(rows) == 27
+    for r in rows:
+        assert r.measured == tuple(card["measured_range"][r.parameter].get(f"{r.a}-{r.b}")
+                                   or card["measured_range"][r.parameter][f"{r.b}-{r.a}"])
+    seed_seed = {r.parameter: r for r in rows if (r.a, r.b) == ("seed", "seed")}
+    assert seed_seed["static_friction"].value == 0.55 and seed_seed["static_friction"].measured == (0.48, 0.72)
+
+
+def test_rejected_value_keeps_the_set_and_presets_set_card_values():
+    c = ContactsModel()
+    with pytest.raises(ValueError, match="outside"):
+        c.set_value("seed", "seed", "restitution", 1.5)
+    assert c.value("seed", "seed", "restitution") == 0.39
+    c.apply_preset(PRESETS[1])  # measured midpoints
+    assert c.value("seed", "seed", "static_friction") == pytest.approx(0.60)
+    assert c.value("stalk", "steel", "rolling_friction") == pytest.approx(0.025)
+    c.apply_preset(PRESETS[0])  # the paper's calibrated set
+    assert c.value("seed", "steel", "rolling_friction") == pytest.approx(0.04)
+    table = c.pair_table()
+    i, s = c.materials.index("seed"), c.materials.index("steel")
+    assert table[i, s, P_MU_R] == pytest.approx(0.04)
+    assert table[i, i, P_BETA] == pytest.approx(damping_ratio_from_restitution(0.39))
+
+
+def test_card_saves_and_loads_back(tmp_path):
+    c = ContactsModel()
+    c.set_value("seed", "seed", "static_friction", 0.61)
+    path = c.save_card(tmp_path / "card.toml")
+    again = ContactsModel(path)
+    for a, b in c.pairs():
+        for p in PAIR_PARAMETERS:
+            assert again.value(a, b, p) == c.value(a, b, p)
+    assert again.measured_range("seed", "cluster", "restitution") == (0.24, 0.33)
+    with pytest.raises(ValueError, match=".toml"):
+        c.save_card(tmp_path / "card.txt")
+
+
+def test_card_writer_round_trips_the_whole_card():
+    card = load_card_table()
+    assert tomllib.loads(cardfile.dumps(card)) == card
+
+
+def test_uploaded_card_is_checked_before_it_replaces_anything():
+    c = ContactsModel()
+    c.set_value("seed", "seed", "static_friction", 0.66)
+    with pytest.raises(ValueError, match="not a TOML"):
+        c.load_card_bytes("bad.toml", b"[calibrated\nseed-seed = ")
+    with pytest.raises(ValueError, match="at most"):
+        c.load_card_bytes("big.toml", b"#" * (MAX_CARD_BYTES + 1))
+    assert c.value("seed", "seed", "static_friction") == 0.66
+    text = c.card_text().replace("static_friction = 0.66", "static_friction = 0.5")
+    c.load_card_bytes("mine.toml", text.encode())
+    assert c.value("seed", "seed", "static_friction") == 0.5
+    assert load_material_card_from_text(text).pair("seed", "seed").static_friction == 0.5
+
+
+# ---- particles ------------------------------------------------------------------------------
+def _stl(mesh):
+    buf = io.BytesIO()
+    mesh.export(buf, file_type="stl")
+    return buf.getvalue()
+
+
+def test_mesh_upload_is_validated_and_a_rejected_one_keeps_the_previous():
+    m = ParticlesModel()
+    info = m.upload_mesh("box.stl", _stl(trimesh.creation.box(extents=(6, 4, 3))))
+    assert "12 faces" in info and m.settings.component == "mesh"
+    box = m.mesh
+    open_box = trimesh.creation.box(extents=(6, 4, 3))
+    open_box.update_faces(np.arange(len(open_box.faces)) != 0)
+    with pytest.raises(ValueError, match="watertight"):
+        m.upload_mesh("open.stl", _stl(open_box))
+    with pytest.raises(ValueError, match="MiB"):
+        m.upload_mesh("huge.stl", b"\0" * (MAX_MESH_BYTES + 1))
+    with pytest.raises(ValueError, match="STL|stl"):
+        m.upload_mesh("notes.docx", b"hello")
+    assert m.mesh is box
+    m.update(grid_cells=10)
+    t = m.build()
+    assert t.sphere_count >= 1
+    # the union of spheres stays within the box it fills (6 x 4 x 3 mm, volume 72 mm^3)
+    assert 0.3 * 72e-9 < t.volume_m3 < 72e-9 * 1.01
+
+
+def test_cluster_template_and_quality_report():
+    m = ParticlesModel()
+    m.update(component="cluster", cluster_kind="spheroid")
+    t = m.build()
+    assert t.sphere_count == 1  # the paper fills the spheroid with one sphere
+    rows = dict(zip(m.report_rows()["quantity"], m.report_rows()["value"]))
+    assert rows["spheres"] == 1 and "mm" in rows["Hausdorff distance"]
+    with pytest.raises(ValueError, match="grid cells"):
+        m.update(grid_cells=2)
+    assert m.settings.grid_cells is None  # the rejected setting was not taken
+
+
+def test_mixture_counts_follow_the_fractions():
+    m = ParticlesModel()
+    table = m.compose_mixture(n_particles=200, component_fractions={"seed": 3, "cluster": 1, "stalk": 0},
+                              rng_seed=4)
+    counts = dict(zip(table["key"], table["count"]))
+    assert counts["seed"] == 150
+    assert sum(v for k, v in counts.items() if k.startswith("cluster/")) == 50
+    assert "stalk" not in counts
+    with pytest.raises(ValueError, match="at least one"):
+        m.compose_mixture(component_fractions={"seed": 0, "cluster": 0, "stalk": 0})
+
+
+# ---- pile runner ----------------------------------------------------------------------------
+def test_runner_frames_pause_commands_and_stop(longgu31):
+    c = ContactsModel()
+    r = PileRunner(frame_hz=1000.0, observe_every=20)
+    r.start(c.materials, c.contact_model(), SMALL, c.seed_radius_m())
+    assert r.wait_for(lambda: r.status().step > 300, timeout=60)
+    r.pause()
+    assert r.wait_for(lambda: r.state == "paused", timeout=30)
+    step = r.status().step
+    # new pair parameters reach the engine between chunks, also while paused
+    c.set_value("seed", "seed", "static_friction", 0.7)
+    r.set_pair_table(c.pair_table())
+    assert r.wait_for(lambda: r.pair_tables_applied == 1, timeout=10)
+    i = c.materials.index("seed")
+    assert r.test.sim.table[i, i, P_MU_S] == 0.7
+    assert r.status().step == step  # paused: no steps taken
+    frame = r.mailbox.newest()
+    assert frame.step == step and frame.phase == r.test.phase
+    # the frame is the state at its step, rows in particle-id order
+    s = r.test.sim.state
+    by_id = np.empty_like(s.x)
+    by_id[s.ids] = s.x
+    np.testing.assert_allclose(frame.positions_m, by_id, rtol=0, atol=1e-6)
+    assert frame.cylinder_base_m[2] == pytest.approx(r.test.sim.walls.geom[1, 2])
+    r.resume()
+    assert r.wait_for(lambda: r.status().step > step, timeout=30)
+    r.stop()
+    assert r.state == "stopped" and r.result is None
+    with pytest.raises(ValueError, match="particles"):
+        r.start(c.materials, c.contact_model(), PileSettings(n_particles=5), c.seed_radius_m())
+    assert r.state == "stopped"  # the failed start changed nothing
+
+
+def test_finished_run_records_and_replays(tmp_path):
+    c = ContactsModel()
+    r = PileRunner(record_every_s=0.02)
+    r.start(c.materials, c.contact_model(), SMALL, c.seed_radius_m())
+    assert r.wait(300) and r.state == "done", r.error
+    res, rec = r.result, r.recording
+    assert math.isfinite(res.pile.height_m) and len(rec) >= 5
+    assert rec.phases[0] in ("ready", "fill") and rec.phases[-1] == "done"
+    # the cylinder was lifted during the recording
+    assert rec.cylinder_base[-1][2] > rec.cylinder_base[0][2] + 0.04
+    # generatrix lines are the measured fits: h = a + b r at the toe
+    for g, side in zip(generatrices(res), res.pile.sides):
+        seg = g.segment()
+        if seg is not None:
+            assert seg[1, 2] == pytest.approx(side.fit_intercept_m + side.fit_slope * side.toe_radius_m)
+    again = PileRecording.load(rec.save(tmp_path / "pile.npz"))
+    assert len(again) == len(rec) and again.angle_deg == pytest.approx(res.angle_of_repose_deg, nan_ok=True)
+    np.testing.assert_array_equal(again.frame(len(rec) - 1).positions_m, rec.positions[-1])
+    with pytest.raises(ValueError, match="not a reposelab pile recording"):
+        PileRecording.from_bytes(b"PK\x03\x04 broken", "x.npz")
+
+
+# ---- calibration ----------------------------------------------------------------------------
+def test_paper_stages_reproduce_the_published_numbers(paper):
+    views = paper.views()
+    assert list(views) == list(STAGE_KEYS)
+    eff = views["screening"].effects
+    assert eff["term"].tolist() == paper.report["pb_effect_ranking"]["text"]  # D, E, C, B, F, A as printed
+    anova = views["screening"].table("ANOVA")
+    assert anova.set_index("source").loc["Model", "sum_sq"] == pytest.approx(185.89, abs=0.005)  # Table 9
+    spec = views["surface"].surface
+    point = paper.report["optimum"]["paper_point"]
+    coded = {f.name: float(f.to_coded(point[f.name])) for f in spec.factors}
+    xs, ys, z = spec.grid("C", "D", {"E": coded["E"]}, n=3)  # C, D at -1, 0, +1
+    j, i = int(np.argmin(abs(xs - coded["C"]))), int(np.argmin(abs(ys - coded["D"])))
+    assert abs(xs[j] - coded["C"]) < 1e-9 and abs(ys[i] - coded["D"]) < 1e-9
+    assert z[i, j] == pytest.approx(paper.report["optimum"]["paper_point_predicted_deg"])
+    assert views["verification"].table("Verification")["deg"].iloc[0] == 27.34
+    assert "Design and runs (Table 8" in stage_text(views["screening"])
+
+
+def test_pipeline_session_runs_stages_with_an_injected_simulate(tmp_path):
+    fs = paper_factors()
+    law = PolynomialLaw.from_mapping(fs, {"Intercept": 29.0, "D": 3.0, "E": 1.5, "A": 0.01}, noise_sd=0.05,
+                                     response="angle_deg")
+    seen = []
+    store = tmp_path / "runs.sqlite"
+    s = PipelineSession(law, settings=PipelineSettings(target_deg=27.34), store_path=store,
+                        on_change=lambda: seen.append(1))
+    with pytest.raises(ValueError, match="first"):
+        s.run_stage("surface")
+    v = s.run_next()
+    assert v.key == "screening" and v.progress == (12, 12)
+    assert set(v.effects.loc[v.effects["significant"], "term"]) == {"D", "E"}  # the planted law
+    for _ in STAGE_KEYS[1:]:
+        s.run_next()
+    assert s.next_stage() is None
+    summary = s.views["verification"].table("Verification summary")
+    assert abs(summary["mean"].iloc[0] - 27.34) < 0.3
+    s.reset_from("optimum")
+    assert s.next_stage() == "optimum" and s.views["verification"].status == "pending"
+    other = PipelineSession(law)
+    names = other.load_from_store(store, "gui-calibration")
+    assert "screening_effects" in names and other.views["screening"].effects is not None
+    assert len(seen) > 10
+
+
+def test_paper_surrogate_is_the_screening_fit(paper):
+    law = paper_surrogate(paper.report)
+    coefs = dict(law.coefficients)
+    fit = {c["term"]: c["coefficient"] for c in paper.report["table8_vs_table9"]["corrected"]["coefficients"]}
+    assert coefs == pytest.approx(fit)
+    centre = pd.DataFrame([{f.name: f.centre for f in paper_factors()}])
+    assert law.mean(centre)[0] == pytest.approx(fit["Intercept"])
+
+
+# ---- tables and charts ----------------------------------------------------------------------
+def test_markdown_and_pareto():
+    t = pd.DataFrame({"term": ["A", "B"], "n": [1, 2], "p": [0.01234, float("nan")]})
+    md = markdown_table(t).splitlines()
+    assert md[0] == "| term | n | p |" and md[2] == "| A | 1 | 0.01234 |" and md[3].endswith("| … |")
+    eff = pd.DataFrame({"term": ["E", "D"], "t": [2.0, -8.0], "abs_t": [2.0, 8.0], "significant": [False, True],
+                        "t_limit": [2.57, 2.57], "bonferroni_limit": [4.0, 4.0]})
+    html = pareto_html(eff)
+    assert html.index(">D<") < html.index(">E<") and "2.570" in html
+
+
+def test_level_set_segments_lie_on_the_level():
+    xs = ys = np.linspace(-1, 1, 21)
+    gx, gy = np.meshgrid(xs, ys)
+    z = 2.0 * gx + gy
+    segs = level_segments(xs, ys, z, 0.5)
+    assert len(segs) > 10
+    np.testing.assert_allclose(2 * segs[..., 0] + segs[..., 1], 0.5, atol=1e-12)
+    img = contour_image(xs, ys, z, 0.5, size=64)
+    assert img.shape == (64, 64, 3) and img.dtype == np.uint8
+    red = (img[..., 0] > 200) & (img[..., 1] < 60)
+    assert red.any()
