@@ -46,9 +46,11 @@ class PileSettings:
     lift_height_mm: float = LiftingCylinderGeometry.lift_height_m * 1e3
     rest_max_s: float = LiftingCylinderGeometry.rest_max_s
     dt_fraction: float = 0.2
+    cylinder_diameter_mm: float = LiftingCylinderGeometry.cylinder_inner_diameter_m * 1e3
 
     def geometry(self) -> LiftingCylinderGeometry:
-        return replace(LiftingCylinderGeometry(), fill_time_s=float(self.fill_time_s),
+        return replace(LiftingCylinderGeometry(), cylinder_inner_diameter_m=float(self.cylinder_diameter_mm) * 1e-3,
+                       fill_time_s=float(self.fill_time_s),
                        lift_speed_m_s=float(self.lift_speed_m_s), lift_height_m=float(self.lift_height_mm) * 1e-3,
                        rest_max_s=float(self.rest_max_s))
 

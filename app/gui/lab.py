@@ -28,6 +28,7 @@ from app.gui.calibration import (STAGE_KEYS, STAGE_TITLES, PipelineSession, Pipe
                                  paper_stages_for, paper_surrogate, stage_text)
 from app.gui.contacts import PARAMETER_LABELS, PRESETS, SLIDER_SPAN, ContactsModel
 from app.gui.engine import PileRecording, PileRunner, PileSettings, generatrices
+from dem.rigs.lifting_cylinder import Pour
 from app.gui.particles import COMPONENTS, MAX_MESH_BYTES, ParticlesModel
 from app.gui.pile_view import BodyBatch, PileScene
 from app.gui.tables import markdown_table, pareto_html
@@ -38,6 +39,7 @@ from shapes import CLUSTER_KINDS
 
 log = logging.getLogger("reposelab.gui")
 VIEWS = ("pile", "particle template", "response surface")
+POURS = ("seed spheres", "mixture (Particles tab)")
 SOURCES = ("paper (reproduced)", "pipeline (simulate)")
 SHORT = {"static_friction": "μs", "rolling_friction": "μr", "restitution": "e"}
 VIEW_SIZE_M = 0.03  # the template and the surface are scaled to about the pile's size
@@ -368,6 +370,9 @@ class ReposeLab:
     # ============================================================================ Pile
     def _build_pile_tab(self, s: PileSettings) -> None:
         g = self.server.gui
+        self.pile_pour = g.add_dropdown("Pour", POURS, initial_value=POURS[0],
+                                        hint="a mixture is composed in the Particles tab; clusters and stalks "
+                                             "become rigid clumps")
         self.pile_n = g.add_number("Particles", s.n_particles, min=10, max=200_000, step=10)
         self.pile_seed = g.add_number("Fill seed", s.seed, step=1)
         with g.add_folder("Test schedule", expand_by_default=False):
@@ -375,6 +380,8 @@ class ReposeLab:
             self.pile_lift = g.add_number("Lift speed (m/s)", s.lift_speed_m_s, min=0.001, max=1.0, step=0.001)
             self.pile_rest = g.add_number("Rest at most (s)", s.rest_max_s, min=0.0, max=5.0, step=0.01)
             self.pile_sd = g.add_number("Radius spread (mm)", s.radius_sd_mm, min=0.0, max=0.2, step=0.01)
+            self.pile_dia = g.add_number("Cylinder diameter (mm)", s.cylinder_diameter_mm, min=5.0, max=500.0,
+                                         step=1.0, hint="the paper's measuring cylinder: 20 mm")
         self.pile_run = g.add_button("Run", icon=viser.Icon.PLAYER_PLAY, color="green")
         self.pile_run.on_click(self._guard("start the pile run", self._on_run))
         self.pile_pause = g.add_button("Pause", icon=viser.Icon.PLAYER_PAUSE)
@@ -407,12 +414,24 @@ class ReposeLab:
     def pile_settings(self) -> PileSettings:
         return PileSettings(n_particles=int(self.pile_n.value), seed=int(self.pile_seed.value),
                             fill_time_s=float(self.pile_fill.value), lift_speed_m_s=float(self.pile_lift.value),
-                            rest_max_s=float(self.pile_rest.value), radius_sd_mm=float(self.pile_sd.value))
+                            rest_max_s=float(self.pile_rest.value), radius_sd_mm=float(self.pile_sd.value),
+                            cylinder_diameter_mm=float(self.pile_dia.value))
+
+    def _pour(self) -> Pour | None:
+        if self.pile_pour.value == POURS[0]:
+            return None
+        pop = self.particles.population
+        if pop is None:
+            raise ValueError("compose a mixture first (Particles tab, 'Mixture composer'), or pour seed spheres")
+        if getattr(self, "_pour_cache", (None,))[0] is not pop:
+            self._pour_cache = (pop, Pour.population(pop, pop.build_templates(self.particles.data)))
+        return self._pour_cache[1]
 
     def _on_run(self, event) -> None:
         self.runner.record_every_s = 0.01 if self.rec_on.value else None
+        self.pile_scene.material_names = self.contacts.material_names
         self.runner.start(self.contacts.materials, self.contacts.contact_model(), self.pile_settings(),
-                          self.contacts.seed_radius_m())
+                          self.contacts.seed_radius_m(), pour=self._pour())
         self._leave_replay()
         with self.server.atomic():
             self.pile_scene.clear_generatrices()
@@ -730,6 +749,8 @@ class ReposeLab:
             self._paper_views = self.paper.views()
             self._texts = explanations(self.paper.report, self._measured_deg())
             self._paper_ready.set()
+            if self._stop.is_set():  # the lab closed meanwhile
+                return
             self.render_teaching()
             self._cal_dirty.set()
         except Exception as err:

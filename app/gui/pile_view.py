@@ -14,6 +14,7 @@ import trimesh
 from app.gui.engine import Frame, Generatrix
 
 SEED_COLOUR = (214, 168, 72)
+MATERIAL_COLOURS = {"seed": SEED_COLOUR, "cluster": (140, 92, 48), "stalk": (196, 200, 120)}
 STEEL_COLOUR = (150, 160, 175)
 LINE_COLOUR = (220, 40, 40)
 
@@ -39,8 +40,10 @@ class BodyBatch:
         self.handle = None
         self.count = -1
 
-    def show(self, positions: np.ndarray, scales: np.ndarray, wxyzs: np.ndarray | None = None) -> None:
+    def show(self, positions: np.ndarray, scales: np.ndarray, wxyzs: np.ndarray | None = None,
+             colours: np.ndarray | None = None) -> None:
         n = len(positions)
+        colour = self.colour if colours is None else np.ascontiguousarray(colours, dtype=np.uint8)
         if wxyzs is None:
             wxyzs = np.broadcast_to(np.array([1.0, 0.0, 0.0, 0.0], dtype=np.float32), (n, 4))
         if self.handle is None or n != self.count:
@@ -49,11 +52,15 @@ class BodyBatch:
             self.handle = self.scene.add_batched_meshes_simple(
                 self.name, self.vertices, self.faces, batched_wxyzs=np.ascontiguousarray(wxyzs, dtype=np.float32),
                 batched_positions=np.ascontiguousarray(positions, dtype=np.float32),
-                batched_scales=np.ascontiguousarray(scales, dtype=np.float32), batched_colors=self.colour, lod="off",
+                batched_scales=np.ascontiguousarray(scales, dtype=np.float32), batched_colors=colour, lod="off",
                 cast_shadow=self.shadows, receive_shadow=self.shadows)
             self.count = n
             self._scales = np.array(scales, copy=True)
+            self._colours = None if colours is None else np.array(colours, copy=True)
             return
+        if colours is not None and (self._colours is None or not np.array_equal(self._colours, colours)):
+            self.handle.batched_colors = colour
+            self._colours = np.array(colours, copy=True)
         self.handle.batched_positions = np.ascontiguousarray(positions, dtype=np.float32)
         if not np.array_equal(self._scales, scales):
             self.handle.batched_scales = np.ascontiguousarray(scales, dtype=np.float32)
@@ -103,6 +110,7 @@ class PileScene:
         self.lines = None
         self.label = None
         self.shown_seq = -1
+        self.material_names: list[str] = []
 
     def set_visible(self, visible: bool) -> None:
         self.frame_node.visible = visible
@@ -121,7 +129,11 @@ class PileScene:
         """Place everything as in `frame` (call inside server.atomic())."""
         self._ensure_cylinder(frame.cylinder_radius_m, frame.cylinder_length_m)
         self.cylinder.position = tuple(float(c) for c in frame.cylinder_base_m)
-        self.bodies.show(frame.positions_m, frame.radii_m, frame.orientations_wxyz)
+        colours = None
+        if frame.material is not None and self.material_names and np.any(frame.material != frame.material[0]):
+            table = np.array([MATERIAL_COLOURS.get(n, SEED_COLOUR) for n in self.material_names], dtype=np.uint8)
+            colours = table[frame.material]
+        self.bodies.show(frame.positions_m, frame.radii_m, frame.orientations_wxyz, colours)
         self.shown_seq = frame.seq
 
     def show_generatrices(self, sides: list[Generatrix], angle_deg: float, measured_deg: float | None) -> None:

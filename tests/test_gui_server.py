@@ -1,0 +1,154 @@
+"""The lab on a real viser server, driven from Python without a browser: `button.value = True`
+runs its on_click callbacks, `slider.value = x` its on_update callbacks (event.client is None)."""
+import socket
+import time
+
+import numpy as np
+import pytest
+from viser import GuiEvent, UploadedFile
+
+from app.cli import build_parser
+from app.gui.calibration import STAGE_TITLES
+from app.gui.engine import PileSettings
+from app.gui.lab import start_lab, stop_lab
+from dem.contact import P_MU_S
+
+SMALL = PileSettings(n_particles=120, fill_time_s=0.03, lift_speed_m_s=0.5, rest_max_s=0.02)
+
+
+@pytest.fixture(scope="module")
+def lab():
+    lab = start_lab(port=0, light_rendering=True, pile_settings=SMALL)
+    assert lab.wait_ready(120)
+    yield lab
+    stop_lab(lab)
+
+
+def upload(handle, name, content):
+    """What viser does when a browser finishes an upload (a handle's value cannot be set to a file)."""
+    handle._impl.value = UploadedFile(name, content)
+    for cb in handle._impl.update_cb:
+        cb(GuiEvent(client=None, client_id=None, target=handle))
+
+
+def wait(predicate, timeout=60.0):
+    end = time.perf_counter() + timeout
+    while time.perf_counter() < end:
+        if predicate():
+            return True
+        time.sleep(0.02)
+    return predicate()
+
+
+def test_binds_localhost_and_reports_the_real_port():
+    taken = socket.socket()
+    taken.bind(("127.0.0.1", 0))
+    taken.listen()
+    port = taken.getsockname()[1]
+    try:
+        lab = start_lab(port=port, light_rendering=True)
+        try:
+            assert lab.port != port and lab.port == lab.server.get_port()  # viser moved up; we say so
+            assert lab.url == f"http://127.0.0.1:{lab.port}"
+        finally:
+            stop_lab(lab)
+    finally:
+        taken.close()
+    args = build_parser().parse_args(["gui"])
+    assert args.host == "127.0.0.1" and args.port == 8080
+
+
+def test_run_pause_slider_reaches_engine_and_resume(lab):
+    lab.pile_run.value = True
+    assert lab.runner.busy
+    assert wait(lambda: lab.runner.status().step > 200)
+    lab.pile_pause.value = True
+    assert wait(lambda: lab.runner.state == "paused")
+    slider = lab.pair_sliders[("seed", "seed", "static_friction")]
+    slider.value = 0.63
+    assert lab.contacts.value("seed", "seed", "static_friction") == 0.63
+    assert wait(lambda: lab.runner.pair_tables_applied >= 1, 10)
+    i = lab.contacts.materials.index("seed")
+    assert lab.runner.test.sim.table[i, i, P_MU_S] == 0.63
+    # a value the engine refuses: notified, slider and set stay as they were
+    bad = lab.pair_sliders[("seed", "seed", "restitution")]
+    before = len(lab.messages)
+    lab.contacts.listeners.clear()  # keep the engine out of this part
+    try:
+        bad.value = 0.0  # restitution 0 is outside dem's bounds
+    finally:
+        lab.contacts.listeners.append(lab._on_contacts_changed)
+    assert lab.messages[before][0] == "error" and "restitution" in lab.messages[before][2]
+    assert lab.contacts.value("seed", "seed", "restitution") == 0.39 and bad.value == 0.39
+    lab.pile_resume.value = True
+    assert lab.runner.wait(300) and lab.runner.state == "done", lab.runner.error
+    assert wait(lambda: lab.pile_result.content.startswith("**Angle of repose"), 10)
+    assert lab.recording is not None and lab.rec_slider.max == len(lab.recording) - 1
+    lab.rec_slider.value = 2  # replay a recorded frame
+    assert lab.replay_mode and lab.pile_scene.shown_seq == 2
+    lab.rec_live.value = True
+    assert not lab.replay_mode
+
+
+def test_bad_settings_notify_and_keep_everything(lab):
+    lab.pile_reset.value = True
+    lab.pile_n.value = 5
+    before = len(lab.messages)
+    lab.pile_run.value = True
+    kind, title, body = lab.messages[before]
+    assert kind == "error" and "between 10" in body and lab.runner.state in ("idle", "stopped", "done")
+    assert lab.pile_n.value == 5  # what the user typed is still there to fix
+    lab.pile_n.value = SMALL.n_particles
+    upload(lab.c_upload, "broken.toml", b"[materials\n")
+    assert "not a TOML" in lab.messages[-1][2]
+    assert lab.contacts.value("seed", "steel", "static_friction") == 0.56
+
+
+def test_recording_upload_replays(lab):
+    assert lab.recording is not None
+    data = lab.recording.to_bytes()
+    upload(lab.rec_upload, "pile.npz", data)
+    assert lab.replay_mode and lab.pile_scene.shown_seq == 0
+    upload(lab.rec_upload, "junk.npz", b"not a zip")
+    assert "not a reposelab pile recording" in lab.messages[-1][2]
+
+
+def test_calibration_stage_runs_and_its_table_appears(lab):
+    lab.cal_source.value = "pipeline (simulate)"
+    lab.cal_run.value = True
+    lab.cal_thread.join(60)
+    lab.render_calibration()
+    assert lab.pipeline.views["screening"].status == "done"
+    assert "Design and runs" in lab.cal_text.content and "angle_deg" in lab.cal_text.content
+    assert lab.cal_pareto.visible and ">D<" in lab.cal_pareto.content
+    # the paper's surface stage shows its contour
+    lab.cal_source.value = "paper (reproduced)"
+    lab.cal_stage.value = STAGE_TITLES["surface"]
+    lab.render_calibration()
+    assert "Table 12" in lab.cal_text.content and lab.cal_surface_folder.visible
+    lab.cal_show3d.value = True
+    assert lab.view == "response surface"
+
+
+def test_teaching_steps_through_the_stages(lab):
+    lab.teach_stage.value = STAGE_TITLES["screening"]
+    assert "Plackett–Burman" in lab.teach_text.content and "15 of 35" in lab.teach_text.content
+    lab.teach_next.value = True
+    assert lab.teach_stage.value == STAGE_TITLES["ascent"] and "Table 10" in lab.teach_text.content
+    lab.teach_prev.value = True
+    lab.teach_prev.value = True
+    assert lab.teach_stage.value == STAGE_TITLES["verification"]
+
+
+def test_particles_tab_builds_and_shows_a_template(lab):
+    lab.p_component.value = "cluster"
+    lab.p_kind.value = "pyramid"
+    lab.p_build.value = True
+    assert "cluster/pyramid" in lab.p_report.content and lab.view == "particle template"
+    assert lab.template_batch.count == lab.particles.template.sphere_count
+    lab.mix_button.value = True
+    assert "seed" in lab.mix_table.content
+    lab.c_save.value = True
+    name, content = lab.last_download
+    assert name == "material_card.toml" and b"[calibrated]" in content
+    lab.set_view("pile")
