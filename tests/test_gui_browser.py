@@ -1,0 +1,103 @@
+"""The lab in a real browser: headless Chromium (Debian's /usr/bin/chromium through Playwright,
+software WebGL) against a server on a free port. Few and small: one server, one page."""
+import io
+import time
+
+import numpy as np
+import pytest
+
+from app.gui.browser import CHROMIUM, FLAGS, chromium_available
+from app.gui.engine import PileSettings
+from app.gui.lab import start_lab, stop_lab
+from dem.contact import P_MU_S
+
+pytestmark = [pytest.mark.browser,
+              pytest.mark.skipif(not chromium_available(), reason=f"{CHROMIUM} not installed (apt-get install chromium)")]
+
+PILE = PileSettings(n_particles=300, fill_time_s=0.1, lift_speed_m_s=0.2, rest_max_s=0.05)
+
+
+def wait(predicate, timeout=60.0):
+    end = time.perf_counter() + timeout
+    while time.perf_counter() < end:
+        if predicate():
+            return True
+        time.sleep(0.05)
+    return predicate()
+
+
+@pytest.fixture(scope="module")
+def lab():
+    lab = start_lab(port=0, light_rendering=True, pile_settings=PILE)
+    assert lab.wait_ready(120)
+    yield lab
+    stop_lab(lab)
+
+
+@pytest.fixture(scope="module")
+def page(lab):
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=FLAGS)
+        page = browser.new_page(viewport={"width": 900, "height": 560})
+        page.set_default_timeout(60_000)
+        page.goto(lab.url)
+        page.get_by_role("tab", name="Pile").wait_for()
+        page.add_style_tag(content=".mantine-Notifications-root { display: none !important; }")
+        yield page
+        browser.close()
+
+
+def seed_pixels(png: bytes) -> float:
+    """Share of the scene's centre that shows seed-coloured (golden brown) pixels."""
+    import imageio.v3 as iio
+
+    img = np.asarray(iio.imread(io.BytesIO(png)))[..., :3].astype(int)
+    h, w = img.shape[:2]
+    c = img[int(0.15 * h):int(0.95 * h), int(0.15 * w):int(0.55 * w)]
+    r, g, b = c[..., 0], c[..., 1], c[..., 2]
+    return float(np.mean((r - b > 60) & (r > 90) & (g > 60) & (r >= g)))
+
+
+def test_run_button_starts_a_run_and_the_pile_renders(lab, page):
+    page.get_by_role("tab", name="Pile").click()
+    page.wait_for_timeout(1500)
+    empty = seed_pixels(page.screenshot())
+    page.get_by_role("button", name="Run", exact=True).click()
+    assert wait(lambda: lab.runner.state != "idle", 30)  # the click started a run
+    assert wait(lambda: lab.pile_scene.shown_seq >= 2, 60)  # frames reached the scene
+    page.wait_for_timeout(2500)
+    drawn = seed_pixels(page.screenshot())
+    assert empty < 0.001 and drawn > 0.005, (empty, drawn)
+    assert "steps/s" in page.get_by_text("steps/s").first.inner_text()
+
+
+def test_a_slider_changes_a_parameter_the_engine_uses(lab, page):
+    if not lab.runner.busy:  # the first run may be over already on a fast machine
+        page.get_by_role("button", name="Run", exact=True).click()
+        assert wait(lambda: lab.runner.busy, 30)
+    page.get_by_role("button", name="Pause", exact=True).click()
+    assert wait(lambda: lab.runner.state == "paused", 30)
+    page.get_by_role("tab", name="Contacts").click()
+    slider = page.get_by_role("slider").first  # seed–seed static friction, 0.55, step 0.01
+    slider.focus()
+    for _ in range(3):
+        slider.press("ArrowRight")
+    assert wait(lambda: lab.contacts.value("seed", "seed", "static_friction") == pytest.approx(0.58), 20)
+    assert wait(lambda: lab.runner.pair_tables_applied >= 1, 20)
+    i = lab.contacts.materials.index("seed")
+    assert lab.runner.test.sim.table[i, i, P_MU_S] == pytest.approx(0.58)
+    assert float(slider.get_attribute("aria-valuenow")) == pytest.approx(0.58)
+    lab.pile_reset.value = True
+
+
+def test_a_calibration_stage_table_appears(lab, page):
+    page.get_by_role("tab", name="Calibration").click()
+    page.get_by_text("Factors and levels (Table 7)").wait_for()  # the paper's stage 1 by default
+    page.get_by_role("button", name="Run next stage").click()
+    page.get_by_text("Design and runs", exact=True).wait_for(timeout=60_000)
+    table = page.locator("table").filter(has_text="angle_deg").first
+    table.wait_for()
+    assert table.locator("tr").count() == 13  # header + the 12 Plackett–Burman runs
+    assert lab.pipeline.views["screening"].status == "done"
