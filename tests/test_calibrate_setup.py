@@ -2,12 +2,15 @@
 the ascent follows the path past the screening region as far as the target needs, stops at
 physical limits, and values outside the measured ranges of Tables 2-5 are flagged."""
 import pickle
+from dataclasses import fields
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
 
-from app.commands.calibrate import run_calibration
+from app.commands.calibrate import run_calibration, write_outputs
+from dem.materials import load_card_table, load_material_card
 from dem.rigs.calibration import (PileSimulator, load_calibration_config, paper_table07, paper_table10_steps,
                                   range_flags)
 from doe.paper import pb_factors, text_claims
@@ -104,13 +107,23 @@ def _quiet(_):
     pass
 
 
+LAW = LinearLaw(6.0, {"B": 80.0, "E": 100.0}, noise_sd=0.2)
+
+
+class LawPile(PileSimulator):
+    """The real simulator's settings and card, the linear law's angles: outputs without DEM."""
+
+    def __call__(self, runs):
+        return LAW(runs)
+
+
 def test_the_path_runs_past_the_screening_region_until_it_brackets_the_target(tmp_path):
     from doe.executors import SerialExecutor
 
     cfg = load_calibration_config("seed")
     # rolling friction raises the angle; the target lies far beyond Table 7's rolling ranges
-    law = LinearLaw(6.0, {"B": 80.0, "E": 100.0}, noise_sd=0.2)
-    cfg.simulator = law
+    law = LAW
+    cfg.simulator = LawPile(**{f.name: getattr(cfg.simulator, f.name) for f in fields(cfg.simulator)})
     with RunStore(tmp_path / "s.sqlite") as store:
         out = run_calibration(cfg, store, SerialExecutor(), calibration="law", log=_quiet)
         sig = out.screening.effects.set_index("term")
@@ -128,9 +141,25 @@ def test_the_path_runs_past_the_screening_region_until_it_brackets_the_target(tm
         assert flags.loc["B", "status"] == "above" and flags.loc["E", "status"] == "above"
         assert not flags.loc[["A", "C", "D", "F"], "flag"].any()  # held at the centre, inside Tables 2-5
         assert out.roles == {"B": "calibrated", "E": "calibrated", "A": "held", "C": "held", "D": "held", "F": "held"}
+        paper = out.significance.set_index("name")  # beside the paper's Table 9 and its ascent's factors
+        assert paper.loc["D", "paper_p_table9"] == 0.0004 and paper.loc["A", "paper_p_table9"] == 0.8271
+        assert set(paper.index[paper["paper_significant_table9"]]) == {"C", "D", "E"}
+        assert set(paper.index[paper["paper_moved_tables10_13"]]) == {"B", "C", "E"}
+        cmp = out.comparison.set_index("name")
+        assert cmp.loc["B", "base_card_value"] == 0.03 and cmp.loc["E", "base_card_value"] == 0.04
         n_piles = store.count()
         again = run_calibration(cfg, store, SerialExecutor(), calibration="law", log=_quiet)
         assert again.new_runs == 0 and store.count() == n_piles and again.values == out.values
+    files = write_outputs(out, tmp_path / "run")
+    card = load_material_card(files["card"])  # what `reposelab pile --material CARD` reads
+    assert card.pair("seed", "seed").rolling_friction == pytest.approx(out.values["B"])
+    assert card.pair("seed", "steel").restitution == pytest.approx(out.values["F"])  # held at Table 7's centre
+    assert card.pair("cluster", "steel").static_friction == 0.59  # other pairs as in the base card
+    written = load_card_table(files["card"])["calibration"]
+    assert written["verification"]["n"] == 3 and len(written["out_of_measured_range"]) == 2
+    assert written["tables"]["screening_runs"]["columns"][:3] == ["std_order", "replicate", "seed"]
+    html = Path(files["report"]).read_text()
+    assert html.count("<svg") >= 4 and "paper_p_table9" in html
 
 
 def test_the_path_stops_at_a_physical_limit_and_the_optimum_says_the_target_is_out_of_reach(tmp_path):

@@ -20,7 +20,7 @@ import math
 import os
 import sys
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Callable
@@ -211,7 +211,7 @@ def _paper_significance(config: CalibrationConfig, effects: pd.DataFrame) -> pd.
     if from_table7:
         t9 = printed_anova(9)
         printed = {r["Source"]: float(str(r["P-value"]).replace("<", "")) for _, r in t9.iterrows()}
-    paper_moved = {"B", "C", "E"} if from_table7 else set()  # Tables 10-13's C, D, E in Table 7 letters
+    paper_moved = set(config.paper_moved) if from_table7 else set()  # Tables 10-13's C, D, E in Table 7 letters
     for r in config.factors.itertuples(index=False):
         row = {"name": r.name, "pair": r.pair, "parameter": r.parameter,
                "effect_deg": float(ours.loc[r.name, "effect"]), "t": float(ours.loc[r.name, "t"]),
@@ -331,7 +331,7 @@ def _stage_tables(outcome: CalibrationOutcome) -> dict[str, pd.DataFrame]:
 def card_for(outcome: CalibrationOutcome) -> dict:
     c = outcome.config
     sim = c.simulator
-    pairs = calibrated_pairs(sim.materials(), c.factors, outcome.values)
+    pairs = calibrated_pairs(sim.materials(outcome.values))
     tables = _stage_tables(outcome)
     keep = ["factors", "screening_runs", "screening_anova", "screening_effects", "ascent_path", "surface_region",
             "held", "surface_runs", "surface_reduced_anova", "surface_reduced_actual_coefficients", "optimum_extent",
@@ -601,7 +601,7 @@ def _html(outcome: CalibrationOutcome, s: dict, plots: dict[str, str]) -> str:
         f"<p>Target {c.target_deg:g} deg ({html.escape(c.target_source)}); {c.simulator.n_particles} particles per "
         f"pile, rolling model {html.escape(c.simulator.rolling)}, {s['piles']} piles "
         f"({s['new_piles_this_run']} computed in this run, {outcome.wall_time_s:.0f} s; piles' own wall time "
-        f"{outcome.run_wall_time_s:.0f} s in all).</p>",
+        f"{'n/a' if not np.isfinite(outcome.run_wall_time_s) else f'{outcome.run_wall_time_s:.0f} s'} in all).</p>",
         f"<p><b>Verification:</b> {v['mean']:.2f} &plusmn; {v['sd']:.2f} deg over {int(v['n'])} piles vs "
         f"{c.target_deg:g} deg (error {v['error']:+.2f} deg, {v['relative_error_percent']:.1f}%); surface predicted "
         f"{s['predicted_deg']:.2f} deg.</p>",

@@ -34,7 +34,7 @@ import pandas as pd
 
 from dem.contact import ROLLING_MODELS, ContactModel
 from dem.materials import (ASSETS_DIR, PAIR_PARAMETERS, MaterialSet, _PAIR_BOUNDS, load_card_table,
-                           load_material_card, pair_key)
+                           load_material_card)
 from dem.rigs.lifting_cylinder import LiftingCylinderGeometry, LiftingCylinderTest, Pour
 from dem.simulation import set_threads
 
@@ -281,6 +281,7 @@ class CalibrationConfig:
     measured_ranges: dict            # parameter -> pair -> [low, high] (card [measured_range.*])
     paper_values: dict               # pair -> parameter -> value (card's base contact set)
     sources: list[str]               # config files read, in order
+    paper_moved: list[str] = field(default_factory=list)  # factors the paper's ascent moved (Table 10)
 
     def factor_targets(self) -> tuple[FactorTarget, ...]:
         return self.simulator.factors
@@ -519,7 +520,7 @@ def load_calibration_config(component: str, config_path: str | Path | None = Non
     step_source = str(ssec.get("source", "quarter_range"))
     explicit = {k: float(v) for k, v in ssec.get("values", {}).items()}
     steps, step_sources = {}, {}
-    paper = {}
+    paper, paper_path = {}, {}
     if step_source == "paper_table10":
         labels = {k: v for k, v in ssec.get("labels", {}).items() if k != "source"}
         printed = paper_table10_steps()
@@ -527,6 +528,7 @@ def load_calibration_config(component: str, config_path: str | Path | None = Non
             if label not in printed:
                 raise ValueError(f"[steps].labels: Table 10 has columns {sorted(printed)}, not {label!r}")
             paper[str(factor)] = (printed[label], label)
+            paper_path[label] = str(factor)
     elif step_source != "quarter_range":
         raise ValueError(f"[steps].source {step_source!r} unknown; use 'paper_table10' or 'quarter_range'")
     others = str(ssec.get("others", "quarter_range"))
@@ -593,7 +595,8 @@ def load_calibration_config(component: str, config_path: str | Path | None = Non
     return CalibrationConfig(component=component, factors=factors, steps=steps, step_sources=step_sources,
                              target_deg=target, target_source=target_source, simulator=simulator, options=options,
                              notes=notes, measured_ranges={k: v for k, v in ranges.items()},
-                             paper_values=paper_values, sources=sources)
+                             paper_values=paper_values, sources=sources,
+                             paper_moved=[str(v) for v in paper_path.values()])
 
 
 def _measured(ranges: dict, parameter: str, a: str, b: str):
@@ -631,16 +634,10 @@ def range_flags(values: Mapping[str, float], factors: pd.DataFrame, measured_ran
     return pd.DataFrame(rows)
 
 
-def calibrated_pairs(base: MaterialSet, factors: pd.DataFrame, values: Mapping[str, float]) -> dict[str, dict[str, float]]:
-    """Every pair of the base set with the calibrated factor values put in."""
-    pairs = {f"{a}-{b}": {p: float(getattr(v, p)) for p in PAIR_PARAMETERS} for (a, b), v in base.pairs.items()}
-    spelled = {pair_key(*k.split("-")): k for k in pairs}
-    for r in factors.itertuples(index=False):
-        a, b = r.pair.split("-")
-        key = spelled.get(pair_key(a, b), r.pair)
-        pairs.setdefault(key, {"static_friction": 0.5, "rolling_friction": 0.0, "restitution": 0.5})
-        pairs[key][r.parameter] = float(values[r.name])
-    return pairs
+def calibrated_pairs(materials: MaterialSet) -> dict[str, dict[str, float]]:
+    """Every pair of a material set as {"a-b": {parameter: value}}: pass the set the verification
+    piles ran with (PileSimulator.materials(values)), so the card holds exactly what was verified."""
+    return {f"{a}-{b}": {p: float(getattr(v, p)) for p in PAIR_PARAMETERS} for (a, b), v in materials.pairs.items()}
 
 
 def calibrated_card(base_card_path: str | Path, pairs: Mapping[str, Mapping[str, float]], calibration: dict,
