@@ -158,6 +158,13 @@ def test_the_path_runs_past_the_screening_region_until_it_brackets_the_target(tm
     written = load_card_table(files["card"])["calibration"]
     assert written["verification"]["n"] == 3 and len(written["out_of_measured_range"]) == 2
     assert written["tables"]["screening_runs"]["columns"][:3] == ["std_order", "replicate", "seed"]
+    assert written["calibrated_pairs"] == ["seed-seed", "seed-steel"]
+    # a mixture calibration takes the seed pairs from this card and nothing else
+    mix = load_calibration_config("mixture", overrides={"calibration": {"base_cards": [files["card"]], "target": 28.0}})
+    m = mix.simulator.materials()
+    assert m.pair("seed", "seed").rolling_friction == pytest.approx(out.values["B"])
+    assert m.pair("seed", "steel").static_friction == pytest.approx(out.values["D"])
+    assert m.pair("cluster", "cluster").static_friction == 0.71
     html = Path(files["report"]).read_text()
     assert html.count("<svg") >= 4 and "paper_p_table9" in html
 

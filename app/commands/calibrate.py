@@ -343,6 +343,7 @@ def card_for(outcome: CalibrationOutcome) -> dict:
         "target_deg": float(c.target_deg), "target_source": c.target_source, "response": c.options["response"],
         "n_particles": int(sim.n_particles), "rolling": sim.rolling, "geometry": sim.settings()["geometry"],
         "values": dict(outcome.values), "roles": dict(outcome.roles),
+        "calibrated_pairs": sorted(set(c.factors["pair"])),
         "predicted_deg": float(outcome.optimum.chosen["predicted"].iloc[0]), "optimum_rule": outcome.optimum.rule,
         "verification": {k: float(vs[k]) for k in ("mean", "sd", "n", "band_low", "band_high", "error",
                                                    "relative_error_percent")},
@@ -638,6 +639,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--n", type=int, help="particles per pile (seed default 3000)")
     parser.add_argument("--target", type=float, help="measured angle of repose, deg (default: the material card's)")
     parser.add_argument("--material", help="base material card (default: the config's, Longgu 31)")
+    parser.add_argument("--base-card", action="append", default=[], metavar="CARD",
+                        help="take the pairs another calibration calibrated from its card (repeatable; later "
+                             "cards win), e.g. the seed, cluster and stalk cards before a mixture calibration")
     parser.add_argument("--store", default="runs/calib.sqlite", help="SQLite run store; rerunning resumes from it")
     parser.add_argument("--name", help="calibration name in the store (default: component + rig fingerprint)")
     parser.add_argument("--executor", choices=["local", "dask", "serial"], default="local",
@@ -693,6 +697,8 @@ def overrides_from_args(args) -> dict:
         cal["target"] = {"value": float(args.target), "source": "--target"}
     if args.material:
         cal["material_card"] = str(Path(args.material).resolve())
+    if args.base_card:
+        cal["base_cards"] = [str(Path(c).resolve()) for c in args.base_card]
     if args.moving:
         cal["moving"] = [m.strip() for m in args.moving.split(",") if m.strip()]
     cal["threads"] = int(args.threads)

@@ -34,7 +34,7 @@ import pandas as pd
 
 from dem.contact import ROLLING_MODELS, ContactModel
 from dem.materials import (ASSETS_DIR, PAIR_PARAMETERS, MaterialSet, _PAIR_BOUNDS, load_card_table,
-                           load_material_card)
+                           load_material_card, pair_key)
 from dem.rigs.lifting_cylinder import LiftingCylinderGeometry, LiftingCylinderTest, Pour
 from dem.simulation import set_threads
 
@@ -572,9 +572,15 @@ def load_calibration_config(component: str, config_path: str | Path | None = Non
     base_cards = [_resolve_path(str(p), here) for p in cal.get("base_cards", [])]
     for extra in base_cards:  # later cards override pairs of earlier ones
         ms = load_material_card(extra, contact_set)
+        # a card written by a calibration names the pairs it calibrated; take only those from it
+        calibrated = load_card_table(extra).get("calibration", {}).get("calibrated_pairs")
+        chosen = None if calibrated is None else {pair_key(*k.split("-")) for k in calibrated}
         for (a, b), p in ms.pairs.items():
+            if chosen is not None and pair_key(a, b) not in chosen:
+                continue
             for parameter in PAIR_PARAMETERS:
                 fixed.append((a, b, parameter, float(getattr(p, parameter))))
+        notes.append(f"pairs {'all' if chosen is None else sorted('-'.join(k) for k in chosen)} taken from {extra}")
     mixture = None
     if component != "seed":
         if "pour" not in raw:
