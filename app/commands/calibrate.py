@@ -799,7 +799,7 @@ def run(args) -> int:
             r = outcome.flags.set_index("name").loc[n]
             mark = f"  <- {r['status']} measured {r['measured_low']:g}-{r['measured_high']:g}" if r["flag"] else ""
             print(f"  {n} {r['pair']}.{r['parameter']} = {x:.4g} ({outcome.roles[n]}){mark}")
-        print(f"verification {v['mean']:.2f} +- {v['sd']:.2f} deg over {v['n']} piles vs target {config.target_deg:g} "
+        print(f"verification {v['mean']:.2f} +- {v['sd']:.2f} deg over {int(v['n'])} piles vs target {config.target_deg:g} "
               f"(error {v['error']:+.2f} deg)")
         for n in outcome.notes:
             print(f"- {n}")
