@@ -197,8 +197,8 @@ class PileSimulator:
         return Pour.population(population, templates)
 
     def pile(self, values: Mapping[str, float], seed: int):
-        """The PileResult of one pile with these factor values and random seed."""
-        set_threads(self.threads)
+        """The PileResult of one pile with these factor values and random seed (run on `threads`
+        numba threads; the caller's thread count is restored afterwards)."""
         materials = self.materials(values)
         radius = None
         if self.component == "seed":
@@ -206,7 +206,12 @@ class PileSimulator:
         test = LiftingCylinderTest(materials, ContactModel(rolling=self.rolling), n_particles=int(self.n_particles),
                                    seed=int(seed), component="seed", radius_m=radius, radius_sd_m=self.radius_sd_m,
                                    geometry=self.geometry, dt_fraction=self.dt_fraction, pour=self._pour(seed))
-        return test.run()
+        before = set_threads(None)
+        set_threads(self.threads)
+        try:
+            return test.run()
+        finally:
+            set_threads(before)
 
     def __call__(self, runs: pd.DataFrame) -> pd.DataFrame:
         """One row of responses per row of `runs` (factor columns in actual units and `seed`).
