@@ -27,7 +27,7 @@ from dem.kernels.forces import gather_walls_kick, kick_drift, pair_forces
 from dem.clumps import Bodies
 from dem.kernels.neighbors import (body_rows_csr, build_half_list, build_reverse, cell_grid, match_history,
                                    sort_by_cell)
-from dem.kernels.mesh import build_candidates, match_candidate_history, mesh_forces
+from dem.kernels.mesh import build_candidates, mesh_forces
 from dem.kernels.rigid import body_gather_kick, body_kick_drift
 from dem.materials import MaterialSet
 from dem.state import State
@@ -35,6 +35,7 @@ from dem.timestep import check_timestep, critical_rayleigh_time
 from dem.walls import WallSet
 
 HIST_WIDTH = 6
+SERIAL_BELOW = 1500  # spheres; measured crossover of one vs two threads is documented in README
 
 
 class SimulationDiverged(RuntimeError):
@@ -71,7 +72,10 @@ class Simulation:
     def __init__(self, state: State, materials: MaterialSet, model: ContactModel = ContactModel(),
                  walls=(), gravity=(0.0, 0.0, -9.81), dt: float | None = None,
                  dt_fraction: float = 0.2, skin: float | None = None,
-                 max_speed_m_s: float = 50.0, divergence_check_every: int = 200, bodies: Bodies | None = None):
+                 max_speed_m_s: float = 50.0, divergence_check_every: int = 200, bodies: Bodies | None = None,
+                 threads: int | None = None):
+        """threads: numba threads for this simulation's run(); default all cores, but one for
+        systems under SERIAL_BELOW spheres, where starting threads costs more than it saves."""
         if state.n == 0:
             raise ValueError("the simulation needs at least one particle")
         n_bodies = int(state.body.max()) + 1 if state.n else 0
@@ -96,6 +100,9 @@ class Simulation:
         self.skin = float(skin) if skin is not None else 0.3 * 2.0 * float(state.radius.min())
         if self.skin <= 0:
             raise ValueError(f"neighbour skin {self.skin} m must be > 0")
+        if threads is not None and not (1 <= threads <= numba.config.NUMBA_NUM_THREADS):
+            raise ValueError(f"threads must lie in 1..{numba.config.NUMBA_NUM_THREADS}")
+        self.threads = threads if threads is not None else (1 if state.n < SERIAL_BELOW else None)
         self.max_speed_m_s = float(max_speed_m_s)
         self.divergence_check_every = int(divergence_check_every)
         self.step_count = 0
@@ -141,7 +148,7 @@ class Simulation:
         m = partner.shape[0]
         hist = np.zeros((m, HIST_WIDTH))
         if old is not None:
-            match_history(s.ids, start, partner, old.ids, old.start, old.partner, old.hist, hist)
+            match_history(s.ids, start, s.ids[partner], old.ids, old.start, old.ids[old.partner], old.hist, hist)
         nl = NeighbourList(start, partner, rev_start, rev_k, hist, s.ids.copy(), builds=(old.builds + 1 if old else 1))
         if old is not None and old.out_f.shape[0] >= m:
             nl.out_f, nl.out_tj, nl.out_c, nl.touching = old.out_f, old.out_tj, old.out_c, old.touching
@@ -170,7 +177,7 @@ class Simulation:
         hist = np.zeros((tri.shape[0], HIST_WIDTH))
         previous = getattr(self, "_mesh_cand", None)
         if previous is not None and old is not None:
-            match_candidate_history(s.ids, start, tri, old.ids, previous[0], previous[1], previous[2], hist)
+            match_history(s.ids, start, tri, old.ids, previous[0], previous[1], previous[2], hist)
         self._mesh_cand = (start, tri, hist)
         self._mesh_out = (np.zeros((s.n, 3)), np.zeros((s.n, 3)), np.zeros(s.n))
         wl.mesh_travel = 0.0
@@ -254,6 +261,7 @@ class Simulation:
         self.state, self.bodies, self.wall_hist = state.copy(), bodies.copy(), wall_hist.copy()
         self.step_count, self.time, self.nlist = step, time, nlist
         self.walls.geom[:] = wall_geom
+        self._mesh_cand = None  # mesh-contact history indexes rows of the abandoned state: restart it
         self._rebuild()
 
     def run(self, n_steps: int, until: Callable[["Simulation"], bool] | None = None, check_every: int | None = None) -> int:
@@ -261,6 +269,15 @@ class Simulation:
         returns the steps taken. Raises SimulationDiverged, keeping the last good state:
         the simulation is rolled back to it and it is attached to the error."""
         check_every = check_every or self.divergence_check_every
+        previous_threads = numba.get_num_threads()
+        if self.threads is not None:
+            numba.set_num_threads(min(self.threads, previous_threads))
+        try:
+            return self._run(n_steps, until, check_every)
+        finally:
+            numba.set_num_threads(previous_threads)
+
+    def _run(self, n_steps, until, check_every) -> int:
         good = self._snapshot()
         done = 0
         while done < n_steps:
@@ -312,7 +329,12 @@ class Simulation:
 
     # ---- save / load ---------------------------------------------------------------------
     def save(self, path: str | Path) -> None:
-        """State, contact history (by id), walls, step and time into one .npz."""
+        """State, contact history (by id), walls, step and time into one .npz.
+
+        Saving rebuilds the neighbour list first, as loading does, so this run and one resumed
+        from the file continue bit for bit alike (a different list order would change float
+        summation order, and a granular packing amplifies that)."""
+        self._rebuild()
         s, nl = self.state, self.nlist
         np.savez_compressed(
             path, **{f"state_{k}": v for k, v in s.as_arrays().items()},
@@ -334,6 +356,7 @@ class Simulation:
         self.time = float(data["time"])
         self.dt = float(data["dt"])
         self.wall_hist = data["wall_hist"].copy()
+        self._mesh_cand = None  # mesh-contact history is not saved: it restarts
         self.nlist = NeighbourList(data["nl_start"], data["nl_partner"], np.zeros(1, np.int64), np.zeros(0, np.int64),
                                    data["nl_hist"].copy(), s.ids.copy(), out_f=np.zeros((0, 3)))
         self._rebuild()

@@ -12,7 +12,7 @@ import math
 
 from numba import njit, prange
 
-from dem.kernels.laws import ROLL_EDEM, contact_law
+from dem.kernels.laws import ROLL_EDEM, contact_law, wall_contact_law
 
 WALL_PLANE, WALL_CYLINDER = 0, 1
 # wall geometry row: plane    -> point (0:3), unit normal (3:6)
@@ -137,8 +137,6 @@ def gather_walls_kick(x, v, w, vp, wp, f, t, radius, mass, moment, material, loc
                 ty += out_tj[k, 1]
                 tz += out_tj[k, 2]
                 c_roll += out_c[k]
-        pvx, pvy, pvz = vp[i, 0], vp[i, 1], vp[i, 2]
-        pwx, pwy, pwz = wp[i, 0], wp[i, 1], wp[i, 2]
         for wk in range(nw):
             delta, nx, ny, nz = _wall_contact(i, wk, x, radius, wall_kind, wall_geom)
             hk = i * nw + wk
@@ -149,14 +147,9 @@ def gather_walls_kick(x, v, w, vp, wp, f, t, radius, mass, moment, material, loc
                         wall_hist[hk, c] = 0.0
                 continue
             wall_touching[hk] = 1
-            a_i = radius[i] - delta
-            vx = pvx - wall_vel[wk, 0] - a_i * (pwy * nz - pwz * ny)
-            vy = pvy - wall_vel[wk, 1] - a_i * (pwz * nx - pwx * nz)
-            vz = pvz - wall_vel[wk, 2] - a_i * (pwx * ny - pwy * nx)
-            wfx, wfy, wfz, tix, tiy, tiz, _tjx, _tjy, _tjz, ci, _cj = contact_law(
-                nx, ny, nz, delta, a_i, 0.0, radius[i], mass[i], vx, vy, vz,
-                pwx, pwy, pwz, 0.0, 0.0, 0.0,
-                moment[i] + mass[i] * a_i * a_i, -1.0, wall_hist, hk, table, material[i], wall_mat[wk], rolling, dt)
+            wfx, wfy, wfz, tix, tiy, tiz, ci = wall_contact_law(
+                i, nx, ny, nz, delta, wall_vel[wk, 0], wall_vel[wk, 1], wall_vel[wk, 2], vp, wp, radius, mass,
+                moment, material, wall_mat[wk], wall_hist, hk, table, rolling, dt)
             fx += wfx
             fy += wfy
             fz += wfz

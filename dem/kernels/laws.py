@@ -144,3 +144,19 @@ def contact_law(nx, ny, nz, delta, a_i, a_j, r_star, m_star,
             tjy -= my + dy
             tjz -= mz + dz
     return fx, fy, fz, tix, tiy, tiz, tjx, tjy, tjz, c_i, c_j
+
+
+@njit(cache=True, inline="always")
+def wall_contact_law(i, nx, ny, nz, delta, wall_vx, wall_vy, wall_vz, vp, wp, radius, mass, moment, material,
+                     wall_material, hist, k, table, rolling, dt):
+    """contact_law for particle i against a wall of infinite mass moving at wall_v: R* = R_i,
+    m* = m_i, lever arm R_i - delta. Returns force (3), torque (3) on i and its EDEM c_i."""
+    a_i = radius[i] - delta
+    vx = vp[i, 0] - wall_vx - a_i * (wp[i, 1] * nz - wp[i, 2] * ny)
+    vy = vp[i, 1] - wall_vy - a_i * (wp[i, 2] * nx - wp[i, 0] * nz)
+    vz = vp[i, 2] - wall_vz - a_i * (wp[i, 0] * ny - wp[i, 1] * nx)
+    fx, fy, fz, tx, ty, tz, _tjx, _tjy, _tjz, c_i, _cj = contact_law(
+        nx, ny, nz, delta, a_i, 0.0, radius[i], mass[i], vx, vy, vz,
+        wp[i, 0], wp[i, 1], wp[i, 2], 0.0, 0.0, 0.0,
+        moment[i] + mass[i] * a_i * a_i, -1.0, hist, k, table, material[i], wall_material, rolling, dt)
+    return fx, fy, fz, tx, ty, tz, c_i

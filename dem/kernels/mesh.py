@@ -15,7 +15,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from dem.kernels.laws import contact_law
+from dem.kernels.laws import wall_contact_law
 
 _SAME_DIRECTION = math.cos(math.radians(1.0))
 MAX_MESH_CONTACTS = 8
@@ -95,38 +95,12 @@ def build_candidates(x, radius, tri, skin):
 
 
 @njit(cache=True, parallel=True, nogil=True)
-def match_candidate_history(ids, start, tri_idx, old_ids, old_start, old_tri, old_hist, new_hist):
-    max_id = 0
-    for i in range(old_ids.shape[0]):
-        max_id = max(max_id, old_ids[i])
-    for i in range(ids.shape[0]):
-        max_id = max(max_id, ids[i])
-    old_pos = np.full(max_id + 1, -1, dtype=np.int64)
-    for i in range(old_ids.shape[0]):
-        old_pos[old_ids[i]] = i
-    for i in prange(ids.shape[0]):
-        oi = old_pos[ids[i]]
-        for k in range(start[i], start[i + 1]):
-            for c in range(new_hist.shape[1]):
-                new_hist[k, c] = 0.0
-            if oi < 0:
-                continue
-            for ko in range(old_start[oi], old_start[oi + 1]):
-                if old_tri[ko] == tri_idx[k]:
-                    for c in range(new_hist.shape[1]):
-                        new_hist[k, c] = old_hist[ko, c]
-                    break
-
-
-@njit(cache=True, parallel=True, nogil=True)
 def mesh_forces(x, vp, wp, radius, mass, moment, material, start, tri_idx, hist, tri, tri_mesh,
                 mesh_vel, mesh_mat, table, rolling, dt, out_f, out_t, out_c):
     """Per particle: the summed force, torque and EDEM rolling magnitude of its mesh contacts."""
     n = x.shape[0]
     for i in prange(n):
         fx = fy = fz = tx = ty = tz = c_roll = 0.0
-        pvx, pvy, pvz = vp[i, 0], vp[i, 1], vp[i, 2]
-        pwx, pwy, pwz = wp[i, 0], wp[i, 1], wp[i, 2]
         taken = np.empty((MAX_MESH_CONTACTS, 3))
         n_taken = 0
         for face_pass in range(2):  # face contacts first, then edges and vertices
@@ -154,14 +128,9 @@ def mesh_forces(x, vp, wp, radius, mass, moment, material, start, tri_idx, hist,
                 taken[n_taken, 0], taken[n_taken, 1], taken[n_taken, 2] = nx, ny, nz
                 n_taken += 1
                 mk = tri_mesh[tr]
-                a_i = radius[i] - delta
-                vx = pvx - mesh_vel[mk, 0] - a_i * (pwy * nz - pwz * ny)
-                vy = pvy - mesh_vel[mk, 1] - a_i * (pwz * nx - pwx * nz)
-                vz = pvz - mesh_vel[mk, 2] - a_i * (pwx * ny - pwy * nx)
-                cfx, cfy, cfz, tix, tiy, tiz, _a, _b, _c, ci, _cj = contact_law(
-                    nx, ny, nz, delta, a_i, 0.0, radius[i], mass[i], vx, vy, vz,
-                    pwx, pwy, pwz, 0.0, 0.0, 0.0, moment[i] + mass[i] * a_i * a_i, -1.0, hist, k, table, material[i], mesh_mat[mk],
-                    rolling, dt)
+                cfx, cfy, cfz, tix, tiy, tiz, ci = wall_contact_law(
+                    i, nx, ny, nz, delta, mesh_vel[mk, 0], mesh_vel[mk, 1], mesh_vel[mk, 2], vp, wp, radius, mass,
+                    moment, material, mesh_mat[mk], hist, k, table, rolling, dt)
                 fx += cfx
                 fy += cfy
                 fz += cfz

@@ -129,10 +129,10 @@ def build_reverse(n, nb_start, nb_j):
 
 
 @njit(cache=True, parallel=True, nogil=True)
-def match_history(ids, nb_start, nb_j, old_ids, old_start, old_j, old_hist, new_hist):
-    """Copy each pair's history from the old list by (owner id, partner id).
-
-    Pairs absent from the old list start with zero history."""
+def match_history(ids, start, partner_key, old_ids, old_start, old_partner_key, old_hist, new_hist):
+    """Copy each entry's history from the old list by (owner id, partner key); the key is the
+    partner's id for particle pairs and the triangle index for mesh contacts. Entries absent
+    from the old list start with zero history."""
     max_id = 0
     for i in range(old_ids.shape[0]):
         max_id = max(max_id, old_ids[i])
@@ -141,18 +141,16 @@ def match_history(ids, nb_start, nb_j, old_ids, old_start, old_j, old_hist, new_
     old_pos = np.full(max_id + 1, -1, dtype=np.int64)
     for i in range(old_ids.shape[0]):
         old_pos[old_ids[i]] = i
-    n = ids.shape[0]
     width = new_hist.shape[1]
-    for i in prange(n):
+    for i in prange(ids.shape[0]):
         oi = old_pos[ids[i]]
-        for k in range(nb_start[i], nb_start[i + 1]):
+        for k in range(start[i], start[i + 1]):
             for c in range(width):
                 new_hist[k, c] = 0.0
             if oi < 0:
                 continue
-            partner = ids[nb_j[k]]
             for ko in range(old_start[oi], old_start[oi + 1]):
-                if old_ids[old_j[ko]] == partner:
+                if old_partner_key[ko] == partner_key[k]:
                     for c in range(width):
                         new_hist[k, c] = old_hist[ko, c]
                     break

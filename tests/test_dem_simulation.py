@@ -1,0 +1,69 @@
+"""The Simulation's contract: refused timesteps, divergence with the last good state kept,
+save/load that resumes exactly, read-only observers."""
+import numpy as np
+import pytest
+
+from dem.contact import ContactModel
+from dem.simulation import Simulation, SimulationDiverged
+from dem.state import spheres
+from dem.walls import Plane
+from tests.conftest import by_id
+
+R = 0.75e-3
+
+
+def _column(longgu31, n=60, seed=0):
+    rng = np.random.default_rng(seed)
+    x = np.column_stack([rng.uniform(-2e-3, 2e-3, n), rng.uniform(-2e-3, 2e-3, n), 2.2 * R * np.arange(n) + R])
+    return spheres(x, R, 1200.0, longgu31.index("seed"))
+
+
+def test_unsafe_timestep_is_refused_with_the_limit(longgu31):
+    with pytest.raises(ValueError, match="Rayleigh time"):
+        Simulation(_column(longgu31), longgu31, ContactModel(), dt_fraction=0.5)
+    sim = Simulation(_column(longgu31), longgu31, ContactModel(), dt_fraction=0.4)
+    assert sim.dt == pytest.approx(0.4 * sim.t_rayleigh)
+
+
+def test_divergence_stops_the_run_and_keeps_the_last_good_state(longgu31):
+    st = _column(longgu31)
+    sim = Simulation(st, longgu31, ContactModel(), walls=[Plane([0, 0, 0], [0, 0, 1])], max_speed_m_s=0.5)
+    sim.run(400)  # fine so far: falling below 0.5 m/s
+    good_step = sim.step_count
+    with pytest.raises(SimulationDiverged) as err:
+        sim.run(20000)  # the column keeps falling: a seed passes 0.5 m/s
+    assert "0.5 m/s" in str(err.value)
+    kept = err.value.last_good_state
+    assert err.value.last_good_step >= good_step
+    assert np.sqrt((kept.v**2).sum(axis=1)).max() <= 0.5
+    assert sim.step_count == err.value.last_good_step  # rolled back, ready to save or inspect
+    assert np.array_equal(by_id(sim.state, sim.state.x), by_id(kept, kept.x))
+
+
+def test_save_and_load_resume_the_same_trajectory(longgu31, tmp_path):
+    walls = [Plane([0, 0, 0], [0, 0, 1])]
+    a = Simulation(_column(longgu31), longgu31, ContactModel(rolling="epsd"), walls=walls)
+    a.run(3000)
+    a.save(tmp_path / "state.npz")
+    a.run(2000)
+    b = Simulation(_column(longgu31, seed=5), longgu31, ContactModel(rolling="epsd"), walls=[Plane([0, 0, 0], [0, 0, 1])])
+    b.load(tmp_path / "state.npz")
+    assert b.step_count == 3000
+    b.run(2000)
+    assert np.allclose(by_id(a.state, a.state.x), by_id(b.state, b.state.x), rtol=0, atol=1e-12)
+    assert np.allclose(by_id(a.state, a.state.w), by_id(b.state, b.state.w), rtol=0, atol=1e-9)
+
+
+def test_observers_see_read_only_state(longgu31):
+    sim = Simulation(_column(longgu31), longgu31, ContactModel())
+    seen = []
+
+    def observer(step, state):
+        seen.append(step)
+        with pytest.raises(ValueError):
+            state.x[0, 0] = 1.0
+
+    sim.add_observer(observer, every=10)
+    sim.run(50)
+    assert seen == [10, 20, 30, 40, 50]
+    sim.state.x[0, 0] += 0.0  # writable again outside the callback
