@@ -46,7 +46,7 @@ def add_arguments(parser) -> None:
     parser.add_argument("--lift-speed-m-s", type=float, default=d.lift_speed_m_s)
     parser.add_argument("--lift-height-mm", type=float, default=d.lift_height_m * 1e3)
     parser.add_argument("--rest-max-s", type=float, default=d.rest_max_s)
-    parser.add_argument("--radius-sd-mm", type=float, default=0.0, help="spread of seed radii (normal, clipped at +-50%%)")
+    parser.add_argument("--radius-sd-mm", type=float, default=0.0, help="standard deviation of seed radii (normal, truncated at 2 sd)")
     parser.add_argument("--dt-fraction", type=float, default=0.2, help="timestep as a fraction of the Rayleigh time")
     parser.add_argument("--threads", type=int, default=None)
     parser.add_argument("--snapshot", default=None, help="write the final pile (.vtk, .ply or .npz)")

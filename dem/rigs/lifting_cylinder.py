@@ -177,7 +177,8 @@ class Pour:
         scales = np.ones(n)
         if radius_sd_m > 0:
             rng = rng or np.random.default_rng(0)
-            scales = np.clip(rng.normal(1.0, radius_sd_m / radius_m, n), 0.5, 1.5)
+            spread = radius_sd_m / radius_m  # normal, truncated at two standard deviations
+            scales = np.clip(rng.normal(1.0, spread, n), 1.0 - 2.0 * spread, 1.0 + 2.0 * spread)
         sphere = _sphere_template(radius_m, density_kg_m3)
         return cls(np.array([component] * n), scales, {component: sphere}, {component: component})
 

@@ -30,6 +30,7 @@ VARIANTS = (
     Variant("rolling-epsd", "rolling model: elastic-plastic spring-dashpot (type C)", rolling="epsd"),
     Variant("lift-0.01", "lift speed 0.01 m/s", geometry={"lift_speed_m_s": 0.01}),
     Variant("lift-0.20", "lift speed 0.20 m/s", geometry={"lift_speed_m_s": 0.20}),
+    Variant("lift-0.005", "lift speed 0.005 m/s", geometry={"lift_speed_m_s": 0.005}),
     Variant("size-spread-10", "seed radius sd 10% of the mean", radius_sd_fraction=0.10),
     Variant("fixed-base-20", "fixed base: a 20 mm disc instead of a plate", geometry={"base_diameter_m": 0.020}),
     Variant("tall-pour", "pour from 40 mm (column drops onto the plate)", geometry={"fill_bottom_m": 0.040}),
