@@ -62,3 +62,40 @@ def bench_pile(materials: MaterialSet, n: int, steps: int, threads: int | None, 
     return BenchResult(n=n, steps=steps, threads=threads, wall_time_s=wall, particle_steps_per_s=n * steps / wall,
                        contacts_per_particle=2.0 * touching / n, neighbour_builds=sim.nlist.builds - builds,
                        compile_and_settle_s=t1 - t0, rolling_model=model.rolling)
+
+
+def bench_clumps(materials: MaterialSet, n_spheres: int, steps: int, threads: int | None, template,
+                 component: str = "cluster", model: ContactModel = ContactModel(), settle_steps: int = 20000,
+                 seed: int = 0) -> BenchResult:
+    """Rigid clumps of `template` poured into a walled box and settled, then timed; the rate is
+    per component sphere (`n` counts spheres), comparable with bench_pile at the same n."""
+    from dem.clumps import clump_state, random_quaternions
+
+    threads = set_threads(threads)
+    k = len(template.radii_m)
+    n_bodies = max(1, n_spheres // k)
+    reach = float(np.max(np.linalg.norm(template.centres_m, axis=1) + template.radii_m))
+    a = 2.05 * reach
+    side = max(2, int(round(n_bodies ** (1 / 3))))
+    nz = int(np.ceil(n_bodies / side**2))
+    idx = np.arange(side * side * nz)[:n_bodies]
+    x = np.column_stack([idx % side, (idx // side) % side, idx // (side * side)]).astype(np.float64) * a + 0.5 * a
+    rng = np.random.default_rng(seed)
+    state, bodies = clump_state([template], np.zeros(n_bodies, dtype=np.int64), x, random_quaternions(n_bodies, rng),
+                                materials.index(component))
+    length = side * a
+    walls = [Plane([0, 0, 0], [0, 0, 1]), Plane([0, 0, 0], [1, 0, 0]), Plane([0, 0, 0], [0, 1, 0]),
+             Plane([length, 0, 0], [-1, 0, 0]), Plane([0, length, 0], [0, -1, 0])]
+    t0 = time.perf_counter()
+    sim = Simulation(state, materials, model, walls=walls, bodies=bodies)
+    sim.run(settle_steps)
+    t1 = time.perf_counter()
+    builds = sim.nlist.builds
+    start = time.perf_counter()
+    sim.run(steps)
+    wall = time.perf_counter() - start
+    touching = float(np.count_nonzero(sim.nlist.touching[: sim.nlist.partner.shape[0]]))
+    n = state.n
+    return BenchResult(n=n, steps=steps, threads=threads, wall_time_s=wall, particle_steps_per_s=n * steps / wall,
+                       contacts_per_particle=2.0 * touching / n, neighbour_builds=sim.nlist.builds - builds,
+                       compile_and_settle_s=t1 - t0, rolling_model=model.rolling)

@@ -5,7 +5,7 @@ import json
 import time
 
 from app.commands.pile import add_material_arguments, materials_from_args, seed_radius_m
-from dem.bench import bench_pile
+from dem.bench import bench_clumps, bench_pile
 from dem.contact import ContactModel
 from dem.rigs.lifting_cylinder import LiftingCylinderTest
 from dem.simulation import set_threads
@@ -20,6 +20,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("--steps", type=int, default=2000, help="timed steps (pile)")
     parser.add_argument("--threads", type=int, default=None, help="numba threads (default: all cores)")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--shape", choices=["sphere", "cluster", "stalk"], default="sphere",
+                        help="pile: free spheres, or rigid clumps (an 8 mm cuboid cluster, a 20 x 3 mm stalk)")
     add_material_arguments(parser)
     parser.add_argument("--json", action="store_true")
 
@@ -28,7 +30,14 @@ def run(args) -> int:
     materials = materials_from_args(args)
     model = ContactModel(rolling=args.rolling)
     radius = seed_radius_m(args.material)
-    if args.what == "pile":
+    if args.what == "pile" and args.shape != "sphere":
+        from shapes import cluster_template, stalk_template
+
+        template = cluster_template("cuboid") if args.shape == "cluster" else stalk_template(0.02, 0.003)
+        out = bench_clumps(materials, args.n, args.steps, args.threads, template, component=args.shape,
+                           model=model).to_json()
+        out["spheres_per_clump"] = len(template.radii_m)
+    elif args.what == "pile":
         out = bench_pile(materials, args.n, args.steps, args.threads, radius, model).to_json()
     else:
         threads = set_threads(args.threads)
