@@ -47,6 +47,7 @@ def add_arguments(parser) -> None:
     parser.add_argument("--lift-height-mm", type=float, default=d.lift_height_m * 1e3)
     parser.add_argument("--rest-max-s", type=float, default=d.rest_max_s)
     parser.add_argument("--radius-sd-mm", type=float, default=0.0, help="standard deviation of seed radii (normal, truncated at 2 sd)")
+    parser.add_argument("--sides", type=int, default=8, help="azimuthal sides the angle is read on (>= 4)")
     parser.add_argument("--dt-fraction", type=float, default=0.2, help="timestep as a fraction of the Rayleigh time")
     parser.add_argument("--threads", type=int, default=None)
     parser.add_argument("--snapshot", default=None, help="write the final pile (.vtk, .ply or .npz)")
@@ -71,7 +72,7 @@ def run(args) -> int:
     test = LiftingCylinderTest(materials, ContactModel(rolling=args.rolling), n_particles=args.n, seed=args.seed,
                                component=args.component, radius_m=seed_radius_m(args.material),
                                radius_sd_m=args.radius_sd_mm * 1e-3, geometry=geometry_from_args(args),
-                               dt_fraction=args.dt_fraction)
+                               dt_fraction=args.dt_fraction, n_sides=args.sides)
     result = test.run()
     if args.snapshot:
         write_snapshot(args.snapshot, result.positions_m, result.radii_m)

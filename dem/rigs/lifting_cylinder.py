@@ -246,7 +246,7 @@ class LiftingCylinderTest:
     def __init__(self, materials: MaterialSet, model: ContactModel = ContactModel(), n_particles: int = 4000,
                  seed: int = 0, component: str = "seed", radius_m: float | None = None, radius_sd_m: float = 0.0,
                  geometry: LiftingCylinderGeometry = LiftingCylinderGeometry(), dt_fraction: float = 0.2,
-                 wall_material: str = "steel", pour: Pour | None = None):
+                 wall_material: str = "steel", pour: Pour | None = None, n_sides: int = 8):
         """Seeds: n_particles spheres of radius_m (optionally spread by radius_sd_m) of `component`.
         Anything else (clusters, stalks, mixtures): a `pour` (see Pour.population)."""
         geometry.validate()
@@ -261,6 +261,7 @@ class LiftingCylinderTest:
         elif len(pour.keys) < 10:
             raise ValueError(f"{len(pour.keys)} particles poured: a pile needs at least 10")
         self.pour = pour
+        self.n_sides = int(n_sides)
         self.component = "+".join(sorted(set(pour.materials.values())))
         r_cyl = 0.5 * geometry.cylinder_inner_diameter_m
         bounding = pour.bounding_radii()
@@ -319,7 +320,7 @@ class LiftingCylinderTest:
         wall = time.perf_counter() - start
         s = sim.state
         on_base = s.x[:, 2] > -s.radius  # spill below a fixed base is not part of the pile
-        pile = measure_pile_angle(s.x[on_base], s.radius[on_base], bin_m=self.particle_diameter_m)
+        pile = measure_pile_angle(s.x[on_base], s.radius[on_base], bin_m=self.particle_diameter_m, n_sides=self.n_sides)
         return PileResult(
             angle_of_repose_deg=pile.angle_deg, angles_by_side_deg=pile.angles_by_side_deg, angle_sd_deg=pile.sd_deg,
             cone_angle_deg=pile.cone_angle_deg, pile_height_m=pile.height_m, toe_radius_m=pile.toe_radius_m,
