@@ -206,6 +206,18 @@ class Simulation:
         self._observers.append(_Observer(callback, int(every)))
 
     def step(self) -> None:
+        """One step, on this simulation's thread count (see __init__)."""
+        if self.threads is None:
+            self._step()
+            return
+        previous = numba.get_num_threads()
+        numba.set_num_threads(min(self.threads, previous))
+        try:
+            self._step()
+        finally:
+            numba.set_num_threads(previous)
+
+    def _step(self) -> None:
         s, nl, wl, b = self.state, self.nlist, self.walls, self.bodies
         moved = kick_drift(s.x, s.v, s.w, s.f, s.t, s.mass, s.moment, s.locked, s.body, self._x_ref, self.dt,
                            0.5 * self.skin, self._vp, self._wp)
@@ -283,7 +295,7 @@ class Simulation:
         while done < n_steps:
             chunk = min(check_every, n_steps - done)
             for _ in range(chunk):
-                self.step()
+                self._step()
             done += chunk
             problem = self._divergence()
             if problem:
