@@ -47,6 +47,7 @@ class PileSettings:
     rest_max_s: float = LiftingCylinderGeometry.rest_max_s
     dt_fraction: float = 0.2
     cylinder_diameter_mm: float = LiftingCylinderGeometry.cylinder_inner_diameter_m * 1e3
+    threads: int | None = None   # numba threads of the engine; None: dem's choice (serial for small piles)
 
     def geometry(self) -> LiftingCylinderGeometry:
         return replace(LiftingCylinderGeometry(), cylinder_inner_diameter_m=float(self.cylinder_diameter_mm) * 1e-3,
@@ -60,6 +61,8 @@ class PileSettings:
         if self.component != "seed":
             raise ValueError(f"the pile test runs seeds for now ({self.component!r} needs rigid clumps in dem); "
                              "choose component 'seed'")
+        if self.threads is not None and not 1 <= int(self.threads) <= 256:
+            raise ValueError(f"engine threads {self.threads}: choose 1 or more (or leave it to the engine)")
         if not 0 < self.dt_fraction <= 0.5:
             raise ValueError(f"timestep fraction {self.dt_fraction} of the Rayleigh time: choose 0 < f <= 0.5")
         self.geometry().validate()
@@ -281,6 +284,7 @@ class PileRunner:
         self.ke_history: tuple[list, list] = ([], [])
         self.stop_at_step: int | None = None
         self.pair_tables_applied = 0
+        self.chunk_times: list[tuple[float, int]] = []  # (perf_counter, step) at every chunk boundary
         self._reset_meters()
 
     def _reset_meters(self):
@@ -316,6 +320,8 @@ class PileRunner:
                                    component=settings.component, radius_m=float(radius_m),
                                    radius_sd_m=float(settings.radius_sd_mm) * 1e-3, geometry=settings.geometry(),
                                    dt_fraction=float(settings.dt_fraction), pour=pour)
+        if settings.threads:
+            test.sim.threads = int(settings.threads)  # Simulation's own thread-count setting
         self._commands = queue.Queue()
         self.test, self.settings, self.result, self.error = test, settings, None, None
         self.stop_at_step = stop_at_step
@@ -324,6 +330,7 @@ class PileRunner:
             if self.record_every_s else None
         self.ke_history = ([], [])
         self.pair_tables_applied = 0
+        self.chunk_times = []
         self._reset_meters()
         self.mailbox.clear()
         self._state = "running"
@@ -441,6 +448,7 @@ class PileRunner:
         def should_stop() -> bool:
             nonlocal stop
             now = time.perf_counter()
+            self.chunk_times.append((now, sim.step_count))
             self._active_wall += now - mark["wall"]
             if now - mark["t0"] >= 0.25:
                 self._rate = (sim.step_count - mark["s0"]) / (now - mark["t0"])

@@ -226,10 +226,16 @@ class ReposeLab:
     def _on_build_template(self, event) -> None:
         self.particles.update(**self._template_settings())
         self.p_build.disabled = True
+        busy = None
+        if event.client is not None:
+            busy = event.client.add_notification("Building the template", "filling the mesh with spheres and "
+                                                 "measuring its quality…", loading=True, with_close_button=False)
         try:
             t = self.particles.build()
         finally:
             self.p_build.disabled = False
+            if busy is not None:
+                busy.remove()
         self.p_report.content = f"**{t.name}**: {t.sphere_count} spheres\n\n" + markdown_table(self.particles.report_rows())
         self._show_template(t)
 
@@ -380,6 +386,8 @@ class ReposeLab:
             self.pile_lift = g.add_number("Lift speed (m/s)", s.lift_speed_m_s, min=0.001, max=1.0, step=0.001)
             self.pile_rest = g.add_number("Rest at most (s)", s.rest_max_s, min=0.0, max=5.0, step=0.01)
             self.pile_sd = g.add_number("Radius spread (mm)", s.radius_sd_mm, min=0.0, max=0.2, step=0.01)
+            self.pile_threads = g.add_number("Engine threads (0 = auto)", s.threads or 0, min=0, max=256, step=1,
+                                             hint="1 is often fastest on a busy or small machine")
             self.pile_dia = g.add_number("Cylinder diameter (mm)", s.cylinder_diameter_mm, min=5.0, max=500.0,
                                          step=1.0, hint="the paper's measuring cylinder: 20 mm")
         self.pile_run = g.add_button("Run", icon=viser.Icon.PLAYER_PLAY, color="green")
@@ -415,7 +423,8 @@ class ReposeLab:
         return PileSettings(n_particles=int(self.pile_n.value), seed=int(self.pile_seed.value),
                             fill_time_s=float(self.pile_fill.value), lift_speed_m_s=float(self.pile_lift.value),
                             rest_max_s=float(self.pile_rest.value), radius_sd_mm=float(self.pile_sd.value),
-                            cylinder_diameter_mm=float(self.pile_dia.value))
+                            cylinder_diameter_mm=float(self.pile_dia.value),
+                            threads=int(self.pile_threads.value) or None)
 
     def _pour(self) -> Pour | None:
         if self.pile_pour.value == POURS[0]:
@@ -836,7 +845,12 @@ def start_lab(host: str = "127.0.0.1", port: int = 8080, card_path: str | Path =
               simulate: Callable | None = None, light_rendering: bool = False, verbose: bool = False,
               pile_settings: PileSettings = PileSettings(n_particles=1000)) -> ReposeLab:
     """A viser server on host:port (the real port: `lab.port`, viser moves up when one is taken)."""
-    server = viser.ViserServer(host=host, port=port, label="reposelab", verbose=verbose)
+    import contextlib
+    import sys
+
+    # viser prints a banner on stdout; keep stdout for results (`--json`) unless verbose
+    with contextlib.redirect_stdout(sys.stdout if verbose else sys.stderr):
+        server = viser.ViserServer(host=host, port=port, label="reposelab", verbose=verbose)
     try:
         lab = ReposeLab(server, card_path=card_path, simulate=simulate, light_rendering=light_rendering,
                         pile_settings=pile_settings)

@@ -17,18 +17,23 @@ from app.gui.lab import start_lab, stop_lab
 from app.gui.calibration import STAGE_TITLES
 
 
-def take(out: Path, particles: int, width: int = 1280, height: int = 800) -> list[Path]:
+def take(out: Path, particles: int, lift_speed_m_s: float = 0.05, threads: int | None = None, width: int = 1280, height: int = 800) -> list[Path]:
     if not chromium_available():
         raise ValueError("screenshots need Debian's chromium: apt-get install -y chromium")
     out.mkdir(parents=True, exist_ok=True)
-    lab = start_lab(port=0, light_rendering=True, pile_settings=PileSettings(n_particles=particles))
+    lab = start_lab(port=0, light_rendering=True,
+                    pile_settings=PileSettings(n_particles=particles, lift_speed_m_s=lift_speed_m_s, threads=threads))
     written = []
     try:
         lab.wait_ready(120)
         # a finished pile
         lab.pile_run.value = True
         print(f"running a {particles}-particle pile …", flush=True)
-        if not lab.runner.wait(1800) or lab.runner.state != "done":
+        end = time.perf_counter() + 3600
+        while not lab.runner.wait(15) and time.perf_counter() < end:
+            st = lab.runner.status()
+            print(f"  {st.phase} t = {st.time_s:.3f} s, {st.steps_per_s:.0f} steps/s", flush=True)
+        if lab.runner.state != "done":
             raise RuntimeError(f"pile run ended as {lab.runner.state}: {lab.runner.error}")
         wait_until(lambda: lab.runner.mailbox.newest().phase == "done" and lab.pile_result.content != "", 10)
         print(lab.pile_result.content.splitlines()[0], flush=True)
@@ -71,9 +76,11 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="assets/screenshots")
     ap.add_argument("--particles", type=int, default=2500)
+    ap.add_argument("--lift-speed-m-s", type=float, default=0.05, help="the paper's 0.05; faster is quicker")
+    ap.add_argument("--threads", type=int, default=None, help="engine threads (default: the engine's choice)")
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
-    take(Path(args.out), args.particles)
+    take(Path(args.out), args.particles, args.lift_speed_m_s, args.threads)
     print(f"done in {time.perf_counter() - t0:.0f} s")
     return 0
 

@@ -1,0 +1,186 @@
+"""How much the GUI slows the engine: steps/s of the same pile run (same particles, same seed,
+same step window) with and without the GUI, measured headless.
+
+    python -m app.gui.overhead --particles 2000 --steps 12000 --rounds 3 [--browser]
+
+Configurations, interleaved round by round (so a busy machine hurts all alike), median per
+configuration over the rounds:
+  bare        LiftingCylinderTest.run, no observer (the engine alone)
+  runner      PileRunner: engine thread + observer copying frames into the mailbox, kinetic
+              energy history, recording (no server)
+  lab         the viser lab streaming: GUI loop at 30 Hz drawing into the scene, no client
+  lab+client  the same with a connected websocket client, in its own process, that receives
+              every message (the server serialises and sends the 30 Hz frames), without rendering
+  lab+browser (--browser) the same with headless Chromium rendering it (on a small machine the
+              browser's software rendering competes with the engine for the CPU cores)
+
+Steps/s is counted between the first chunk boundary past `--warmup` steps and the last one, so
+numba's loading and the first neighbour build are left out.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import threading
+import time
+
+import numba
+
+from app.gui.contacts import ContactsModel
+from app.gui.engine import PileRunner, PileSettings
+from dem.rigs.lifting_cylinder import LiftingCylinderTest
+
+
+def _rate(times: list[tuple[float, int]], warmup: int) -> float:
+    pts = [(t, s) for t, s in times if s >= warmup]
+    if len(pts) < 2:
+        raise ValueError("too few chunks measured: raise --steps")
+    (t0, s0), (t1, s1) = pts[0], pts[-1]
+    return (s1 - s0) / (t1 - t0)
+
+
+def bare(c: ContactsModel, settings: PileSettings, steps: int, warmup: int) -> float:
+    test = LiftingCylinderTest(c.materials, c.contact_model(), n_particles=settings.n_particles, seed=settings.seed,
+                               radius_m=c.seed_radius_m(), geometry=settings.geometry())
+    times = []
+
+    def should_stop():
+        times.append((time.perf_counter(), test.sim.step_count))
+        return test.sim.step_count >= steps
+
+    test.run(should_stop=should_stop)
+    return _rate(times, warmup)
+
+
+def with_runner(runner: PileRunner, c: ContactsModel, settings: PileSettings, steps: int, warmup: int) -> float:
+    runner.start(c.materials, c.contact_model(), settings, c.seed_radius_m(), stop_at_step=steps)
+    runner.wait()
+    if runner.error:
+        raise RuntimeError(runner.error)
+    return _rate(runner.chunk_times, warmup)
+
+
+def _client_process(port: int, stop, counts) -> None:
+    """A viser client without a renderer, in its own process (as a browser would be): receives
+    and discards every message, counting bytes and messages."""
+    import asyncio
+
+    import viser
+    from websockets.asyncio.client import connect
+
+    async def receive():
+        async with connect(f"ws://127.0.0.1:{port}", subprotocols=[f"viser-v{viser.__version__}"], max_size=None,
+                           open_timeout=30, compression=None) as ws:
+            while not stop.is_set():
+                try:
+                    data = await asyncio.wait_for(ws.recv(), 0.5)
+                except asyncio.TimeoutError:
+                    continue
+                except Exception:
+                    break
+                counts[0] += len(data)
+                counts[1] += 1
+
+    asyncio.run(receive())
+
+
+class WebsocketClient:
+    def __init__(self, port: int):
+        import multiprocessing as mp
+
+        ctx = mp.get_context("spawn")
+        self._stop = ctx.Event()
+        self._counts = ctx.Array("d", 2, lock=False)
+        self.proc = ctx.Process(target=_client_process, args=(port, self._stop, self._counts), daemon=True)
+        self.proc.start()
+
+    @property
+    def bytes(self) -> float:
+        return self._counts[0]
+
+    @property
+    def messages(self) -> float:
+        return self._counts[1]
+
+    def close(self):
+        self._stop.set()
+        self.proc.join(10)
+
+
+def measure(particles: int = 2000, steps: int = 12000, warmup: int = 2000, rounds: int = 3,
+            browser: bool = False, log=None) -> dict:
+    from app.gui.lab import start_lab, stop_lab
+
+    c = ContactsModel()
+    settings = PileSettings(n_particles=particles)
+    lab = start_lab(port=0, light_rendering=True, pile_settings=settings)
+    lab.wait_ready(120)
+    names = ["bare", "runner", "lab", "lab+client"] + (["lab+browser"] if browser else [])
+    rates = {n: [] for n in names}
+    sent = {}
+    say = log or (lambda text: None)
+
+    def add(name, value):
+        rates[name].append(value)
+        say(f"round {len(rates[name])}: {name:<12} {value:9.0f} steps/s")
+    try:
+        bare(c, settings, warmup + 1000, warmup)  # numba warm-up, not counted
+        for _ in range(rounds):
+            add("bare", bare(c, settings, steps, warmup))
+            add("runner", with_runner(PileRunner(), c, settings, steps, warmup))
+            add("lab", with_runner(lab.runner, c, settings, steps, warmup))
+            client = WebsocketClient(lab.port)
+            try:
+                time.sleep(3.0)  # the process starts and the initial scene is sent
+                b0, m0 = client.bytes, client.messages
+                t0 = time.perf_counter()
+                add("lab+client", with_runner(lab.runner, c, settings, steps, warmup))
+                dt = time.perf_counter() - t0
+                sent = {"client_MB_per_s": (client.bytes - b0) / dt / 1e6,
+                        "client_messages_per_s": (client.messages - m0) / dt}
+            finally:
+                client.close()
+            if browser:
+                from app.gui.browser import browser_page
+                with browser_page(lab.url) as page:
+                    page.get_by_role("tab", name="Pile").click()
+                    page.wait_for_timeout(2000)
+                    add("lab+browser", with_runner(lab.runner, c, settings, steps, warmup))
+    finally:
+        stop_lab(lab)
+    med = {n: statistics.median(v) for n, v in rates.items()}
+    return {"particles": particles, "steps": steps, "warmup_steps": warmup, "rounds": rounds,
+            "numba_threads": numba.get_num_threads(), "steps_per_s_median": med,
+            "steps_per_s_all": rates, "slowdown_vs_bare_percent": {n: 100 * (1 - med[n] / med["bare"]) for n in names},
+            **sent}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--particles", type=int, default=2000)
+    ap.add_argument("--steps", type=int, default=12000)
+    ap.add_argument("--warmup", type=int, default=2000)
+    ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--browser", action="store_true", help="also with headless Chromium rendering the stream")
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args(argv)
+    import sys
+    out = measure(args.particles, args.steps, args.warmup, args.rounds, args.browser,
+                  log=lambda text: print(text, file=sys.stderr, flush=True))
+    if args.json:
+        print(json.dumps(out, indent=2))
+    else:
+        print(f"{out['particles']} particles, steps {out['warmup_steps']}–{out['steps']}, {out['rounds']} rounds, "
+              f"{out['numba_threads']} numba threads")
+        for n, r in out["steps_per_s_median"].items():
+            print(f"  {n:<12} {r:10.0f} steps/s  ({out['slowdown_vs_bare_percent'][n]:+.1f} % slower than bare)   "
+                  + " ".join(f"{x:.0f}" for x in out["steps_per_s_all"][n]))
+        if "client_MB_per_s" in out:
+            print(f"  the client received {out['client_MB_per_s']:.2f} MB/s in {out['client_messages_per_s']:.0f} "
+                  "messages/s")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
