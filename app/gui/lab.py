@@ -43,6 +43,9 @@ POURS = ("seed spheres", "mixture (Particles tab)")
 SOURCES = ("paper (reproduced)", "pipeline (simulate)")
 SHORT = {"static_friction": "μs", "rolling_friction": "μr", "restitution": "e"}
 VIEW_SIZE_M = 0.03  # the template and the surface are scaled to about the pile's size
+CAMERAS = {"pile": ((0.042, -0.062, 0.036), (0.0, 0.0, 0.006)),          # (position, look at), m
+           "particle template": ((0.032, -0.048, 0.040), (0.0, 0.0, 0.015)),
+           "response surface": ((0.026, -0.052, 0.050), (0.0, 0.0, 0.008))}
 
 
 class ReposeLab:
@@ -138,7 +141,8 @@ class ReposeLab:
         if self.light_rendering:
             s.configure_environment_map(None)
         cam = self.server.initial_camera
-        cam.position, cam.look_at, cam.up = (0.034, -0.05, 0.032), (0.0, 0.0, 0.006), (0.0, 0.0, 1.0)
+        cam.position, cam.look_at = CAMERAS["pile"]
+        cam.up = (0.0, 0.0, 1.0)
         cam.near, cam.far = 0.0005, 5.0
         self.pile_scene = PileScene(s, "/pile", shadows=not self.light_rendering)
         self.template_node = s.add_frame("/template", show_axes=False, visible=False)
@@ -151,6 +155,14 @@ class ReposeLab:
     def set_view(self, view: str) -> None:
         if view not in VIEWS:
             raise ValueError(f"view {view!r}: choose one of {VIEWS}")
+        if view != self.view:  # frame the new view in every connected browser
+            position, look_at = CAMERAS[view]
+            for client in self.server.get_clients().values():
+                try:
+                    with client.atomic():
+                        client.camera.position, client.camera.look_at = position, look_at
+                except Exception:  # a client that just left
+                    pass
         self.view = view
         self.pile_scene.set_visible(view == "pile")
         self.template_node.visible = view == "particle template"
