@@ -35,7 +35,7 @@ from dem.timestep import check_timestep, critical_rayleigh_time
 from dem.walls import WallSet
 
 HIST_WIDTH = 6
-SERIAL_BELOW = 1500  # spheres; measured crossover of one vs two threads is documented in README
+SERIAL_BELOW = 1500  # spheres: below this a step is too short for starting threads to pay (a chosen bound)
 
 
 class SimulationDiverged(RuntimeError):
