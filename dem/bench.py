@@ -29,6 +29,27 @@ class BenchResult:
         return asdict(self)
 
 
+def _box_walls(length: float):
+    """Floor and four side walls of a square box of side `length` with a corner at the origin."""
+    return [Plane([0, 0, 0], [0, 0, 1]), Plane([0, 0, 0], [1, 0, 0]), Plane([0, 0, 0], [0, 1, 0]),
+            Plane([length, 0, 0], [-1, 0, 0]), Plane([0, length, 0], [0, -1, 0])]
+
+
+def _time_settled(sim: Simulation, settle_steps: int, steps: int, threads: int, setup_start: float) -> BenchResult:
+    """Settle (compiling or loading numba's cache on the way), then time `steps` steps."""
+    sim.run(settle_steps)
+    settled = time.perf_counter()
+    builds = sim.nlist.builds
+    start = time.perf_counter()
+    sim.run(steps)
+    wall = time.perf_counter() - start
+    touching = float(np.count_nonzero(sim.nlist.touching[: sim.nlist.partner.shape[0]]))
+    n = sim.state.n
+    return BenchResult(n=n, steps=steps, threads=threads, wall_time_s=wall, particle_steps_per_s=n * steps / wall,
+                       contacts_per_particle=2.0 * touching / n, neighbour_builds=sim.nlist.builds - builds,
+                       compile_and_settle_s=settled - setup_start, rolling_model=sim.model.rolling)
+
+
 def dense_pile(materials: MaterialSet, n: int, radius_m: float, component: str = "seed", seed: int = 0):
     """n spheres on a jittered simple-cubic lattice at contact spacing in a walled square box:
     under gravity every sphere touches its lattice neighbours (a dense, settled packing)."""
@@ -39,11 +60,8 @@ def dense_pile(materials: MaterialSet, n: int, radius_m: float, component: str =
     x = np.column_stack([idx % side, (idx // side) % side, idx // (side * side)]).astype(np.float64) * a + radius_m
     rng = np.random.default_rng(seed)
     x[:, :2] += rng.uniform(-0.01, 0.01, (n, 2)) * radius_m
-    length = side * a + 0.002 * radius_m
-    walls = [Plane([0, 0, 0], [0, 0, 1]), Plane([0, 0, 0], [1, 0, 0]), Plane([0, 0, 0], [0, 1, 0]),
-             Plane([length, 0, 0], [-1, 0, 0]), Plane([0, length, 0], [0, -1, 0])]
     mat = materials.material(component)
-    return spheres(x, radius_m, mat.density_kg_m3, materials.index(component)), walls
+    return spheres(x, radius_m, mat.density_kg_m3, materials.index(component)), _box_walls(side * a + 0.002 * radius_m)
 
 
 def bench_pile(materials: MaterialSet, n: int, steps: int, threads: int | None, radius_m: float,
@@ -51,17 +69,7 @@ def bench_pile(materials: MaterialSet, n: int, steps: int, threads: int | None, 
     threads = set_threads(threads)
     state, walls = dense_pile(materials, n, radius_m)
     t0 = time.perf_counter()
-    sim = Simulation(state, materials, model, walls=walls)
-    sim.run(settle_steps)  # compiles (or loads the cache) and lets the packing settle
-    t1 = time.perf_counter()
-    builds = sim.nlist.builds
-    start = time.perf_counter()
-    sim.run(steps)
-    wall = time.perf_counter() - start
-    touching = float(np.count_nonzero(sim.nlist.touching[: sim.nlist.partner.shape[0]]))
-    return BenchResult(n=n, steps=steps, threads=threads, wall_time_s=wall, particle_steps_per_s=n * steps / wall,
-                       contacts_per_particle=2.0 * touching / n, neighbour_builds=sim.nlist.builds - builds,
-                       compile_and_settle_s=t1 - t0, rolling_model=model.rolling)
+    return _time_settled(Simulation(state, materials, model, walls=walls), settle_steps, steps, threads, t0)
 
 
 def bench_clumps(materials: MaterialSet, n_spheres: int, steps: int, threads: int | None, template,
@@ -83,19 +91,6 @@ def bench_clumps(materials: MaterialSet, n_spheres: int, steps: int, threads: in
     rng = np.random.default_rng(seed)
     state, bodies = clump_state([template], np.zeros(n_bodies, dtype=np.int64), x, random_quaternions(n_bodies, rng),
                                 materials.index(component))
-    length = side * a
-    walls = [Plane([0, 0, 0], [0, 0, 1]), Plane([0, 0, 0], [1, 0, 0]), Plane([0, 0, 0], [0, 1, 0]),
-             Plane([length, 0, 0], [-1, 0, 0]), Plane([0, length, 0], [0, -1, 0])]
     t0 = time.perf_counter()
-    sim = Simulation(state, materials, model, walls=walls, bodies=bodies)
-    sim.run(settle_steps)
-    t1 = time.perf_counter()
-    builds = sim.nlist.builds
-    start = time.perf_counter()
-    sim.run(steps)
-    wall = time.perf_counter() - start
-    touching = float(np.count_nonzero(sim.nlist.touching[: sim.nlist.partner.shape[0]]))
-    n = state.n
-    return BenchResult(n=n, steps=steps, threads=threads, wall_time_s=wall, particle_steps_per_s=n * steps / wall,
-                       contacts_per_particle=2.0 * touching / n, neighbour_builds=sim.nlist.builds - builds,
-                       compile_and_settle_s=t1 - t0, rolling_model=model.rolling)
+    sim = Simulation(state, materials, model, walls=_box_walls(side * a), bodies=bodies)
+    return _time_settled(sim, settle_steps, steps, threads, t0)
