@@ -74,11 +74,13 @@ def test_run_button_starts_a_run_and_the_pile_renders(lab, page):
 
 
 def test_a_slider_changes_a_parameter_the_engine_uses(lab, page):
-    if not lab.runner.busy:  # the first run may be over already on a fast machine
-        page.get_by_role("button", name="Run", exact=True).click()
-        assert wait(lambda: lab.runner.busy, 30)
-    page.get_by_role("button", name="Pause", exact=True).click()
-    assert wait(lambda: lab.runner.state == "paused", 30)
+    # the Run click is the test above; here the run is started and paused from the server side,
+    # so a slow software-rendered page cannot make this test about clicking instead of the slider
+    if not lab.runner.busy:
+        lab.pile_run.value = True
+        assert wait(lambda: lab.runner.busy, 60)
+    lab.pile_pause.value = True
+    assert wait(lambda: lab.runner.state == "paused", 60)
     page.get_by_role("tab", name="Contacts").click()
     slider = page.get_by_role("slider").first  # seed–seed static friction, 0.55, step 0.01
     slider.focus()
