@@ -43,6 +43,9 @@ POURS = ("seed spheres", "mixture (Particles tab)")
 SOURCES = ("paper (reproduced)", "pipeline (simulate)")
 SHORT = {"static_friction": "μs", "rolling_friction": "μr", "restitution": "e"}
 VIEW_SIZE_M = 0.03  # the template and the surface are scaled to about the pile's size
+# Python's GIL switch interval for the lab's process (None: leave Python's 5 ms). Shortening it was
+# measured (python -m app.gui.overhead --switch-interval-ms 0.5) and did not help on a 2-core machine.
+GIL_SWITCH_INTERVAL_S = None
 CAMERAS = {"pile": ((0.042, -0.062, 0.036), (0.0, 0.0, 0.006)),          # (position, look at), m
            "particle template": ((0.032, -0.048, 0.040), (0.0, 0.0, 0.015)),
            "response surface": ((0.026, -0.052, 0.050), (0.0, 0.0, 0.008))}
@@ -860,6 +863,9 @@ def start_lab(host: str = "127.0.0.1", port: int = 8080, card_path: str | Path =
     import contextlib
     import sys
 
+    if GIL_SWITCH_INTERVAL_S:
+        sys_module = __import__("sys")
+        sys_module.setswitchinterval(min(sys_module.getswitchinterval(), GIL_SWITCH_INTERVAL_S))
     # viser prints a banner on stdout; keep stdout for results (`--json`) unless verbose
     with contextlib.redirect_stdout(sys.stdout if verbose else sys.stderr):
         server = viser.ViserServer(host=host, port=port, label="reposelab", verbose=verbose)

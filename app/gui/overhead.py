@@ -150,7 +150,8 @@ def measure(particles: int = 2000, steps: int = 12000, warmup: int = 2000, round
     finally:
         stop_lab(lab)
     med = {n: statistics.median(v) for n, v in rates.items()}
-    return {"particles": particles, "steps": steps, "warmup_steps": warmup, "rounds": rounds,
+    import sys
+    return {"gil_switch_interval_ms": sys.getswitchinterval() * 1e3, "particles": particles, "steps": steps, "warmup_steps": warmup, "rounds": rounds,
             "numba_threads": numba.get_num_threads(), "steps_per_s_median": med,
             "steps_per_s_all": rates, "slowdown_vs_bare_percent": {n: 100 * (1 - med[n] / med["bare"]) for n in names},
             **sent}
@@ -163,16 +164,21 @@ def main(argv=None) -> int:
     ap.add_argument("--warmup", type=int, default=2000)
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--browser", action="store_true", help="also with headless Chromium rendering the stream")
+    ap.add_argument("--switch-interval-ms", type=float, default=None,
+                    help="Python's GIL switch interval (default: what the lab sets)")
     ap.add_argument("--json", action="store_true")
     args = ap.parse_args(argv)
     import sys
+    if args.switch_interval_ms is not None:
+        from app.gui import lab as lab_module
+        lab_module.GIL_SWITCH_INTERVAL_S = args.switch_interval_ms * 1e-3
     out = measure(args.particles, args.steps, args.warmup, args.rounds, args.browser,
                   log=lambda text: print(text, file=sys.stderr, flush=True))
     if args.json:
         print(json.dumps(out, indent=2))
     else:
         print(f"{out['particles']} particles, steps {out['warmup_steps']}–{out['steps']}, {out['rounds']} rounds, "
-              f"{out['numba_threads']} numba threads")
+              f"{out['numba_threads']} numba threads, GIL switch interval {out['gil_switch_interval_ms']:g} ms")
         for n, r in out["steps_per_s_median"].items():
             print(f"  {n:<12} {r:10.0f} steps/s  ({out['slowdown_vs_bare_percent'][n]:+.1f} % slower than bare)   "
                   + " ".join(f"{x:.0f}" for x in out["steps_per_s_all"][n]))
