@@ -50,6 +50,29 @@ class QualityReport:
     def to_dict(self) -> dict:
         return _plain(asdict(self))
 
+    def summary_rows(self) -> list[tuple[str, object]]:
+        """(quantity, formatted value) rows for people: the CLI's text and the GUI's table."""
+        r = self.to_dict()
+
+        def pct(x):
+            return "n/a" if x is None else f"{100 * x:+.2f}%"
+
+        return [
+            ("template", r["name"]),
+            ("spheres", r["sphere_count"]),
+            ("mass", f"{r['mass_kg'] * 1e6:.4g} mg"),
+            ("union volume", f"{r['union_volume_mm3']:.4g} mm^3"),
+            ("mesh volume", "n/a" if r["mesh_volume_mm3"] is None else f"{r['mesh_volume_mm3']:.4g} mm^3"),
+            ("volume error", pct(r["volume_rel_error"])),
+            ("principal moment errors", "n/a" if r["principal_moment_rel_errors"] is None
+             else ", ".join(pct(x) for x in r["principal_moment_rel_errors"])),
+            ("Hausdorff distance", "n/a" if r["hausdorff_mm"] is None
+             else f"{r['hausdorff_mm']:.3f} mm ({pct(r['hausdorff_rel'])} of {r['equivalent_diameter_mm']:.3g} mm)"),
+            ("mean surface deviation", "n/a" if r["mean_surface_deviation_mm"] is None
+             else f"{r['mean_surface_deviation_mm']:.3f} mm (samples {r['sample_spacing_mm']:.3f} mm apart)"),
+            ("mass integral error est.", f"{r['mass_rel_error_estimate']:.1e}"),
+        ]
+
 
 def _plain(value):
     if isinstance(value, dict):

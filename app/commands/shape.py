@@ -56,31 +56,14 @@ def build(args) -> shapes.ParticleTemplate:
                                    min_radius_m=_mm(args.min_radius_mm), max_spheres=args.max_spheres, data=data)
 
 
-def _text(report: dict) -> str:
-    def pct(x):
-        return "n/a" if x is None else f"{100 * x:+.2f}%"
-
-    rows = [
-        ("template", report["name"]),
-        ("spheres", report["sphere_count"]),
-        ("mass", f"{report['mass_kg'] * 1e6:.4g} mg"),
-        ("union volume", f"{report['union_volume_mm3']:.4g} mm^3"),
-        ("mesh volume", "n/a" if report["mesh_volume_mm3"] is None else f"{report['mesh_volume_mm3']:.4g} mm^3"),
-        ("volume error", pct(report["volume_rel_error"])),
-        ("principal moment errors", "n/a" if report["principal_moment_rel_errors"] is None
-         else ", ".join(pct(x) for x in report["principal_moment_rel_errors"])),
-        ("Hausdorff distance", "n/a" if report["hausdorff_mm"] is None
-         else f"{report['hausdorff_mm']:.3f} mm ({pct(report['hausdorff_rel'])} of {report['equivalent_diameter_mm']:.3g} mm)"),
-        ("mean surface deviation", "n/a" if report["mean_surface_deviation_mm"] is None
-         else f"{report['mean_surface_deviation_mm']:.3f} mm (samples {report['sample_spacing_mm']:.3f} mm apart)"),
-        ("mass integral error est.", f"{report['mass_rel_error_estimate']:.1e}"),
-    ]
-    rows += [(f"build.{k}", v) for k, v in report["build"].items()]
+def _text(report: shapes.QualityReport) -> str:
+    rows = report.summary_rows()
+    rows += [(f"build.{k}", v) for k, v in report.to_dict()["build"].items()]
     width = max(len(k) for k, _ in rows)
     return "\n".join(f"{k:<{width}}  {v}" for k, v in rows)
 
 
 def run(args) -> int:
-    report = shapes.quality_report(build(args)).to_dict()
-    print(json.dumps(report, indent=2) if args.json else _text(report))
+    report = shapes.quality_report(build(args))
+    print(json.dumps(report.to_dict(), indent=2) if args.json else _text(report))
     return 0

@@ -131,17 +131,7 @@ class ParticlesModel:
         if self.report is None:
             return pd.DataFrame(columns=["quantity", "value"])
         r = self.report.to_dict()
-        pct = lambda x: "n/a" if x is None else f"{100 * x:+.2f} %"
-        rows = [("template", r["name"]), ("spheres", r["sphere_count"]), ("mass", f"{r['mass_kg'] * 1e6:.4g} mg"),
-                ("union volume", f"{r['union_volume_mm3']:.4g} mm³"),
-                ("mesh volume", "n/a" if r["mesh_volume_mm3"] is None else f"{r['mesh_volume_mm3']:.4g} mm³"),
-                ("volume error", pct(r["volume_rel_error"])),
-                ("principal moment errors", "n/a" if r["principal_moment_rel_errors"] is None
-                 else ", ".join(pct(x) for x in r["principal_moment_rel_errors"])),
-                ("Hausdorff distance", "n/a" if r["hausdorff_mm"] is None
-                 else f"{r['hausdorff_mm']:.3f} mm ({pct(r['hausdorff_rel'])} of {r['equivalent_diameter_mm']:.3g} mm)"),
-                ("mean surface deviation", "n/a" if r["mean_surface_deviation_mm"] is None
-                 else f"{r['mean_surface_deviation_mm']:.3f} mm")]
+        rows = self.report.summary_rows()
         rows += [(f"build: {k}", v if not isinstance(v, float) else f"{v:.4g}") for k, v in r["build"].items()
                  if k not in ("aspect_source", "radius_source")]
         return pd.DataFrame(rows, columns=["quantity", "value"])
