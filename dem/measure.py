@@ -7,6 +7,13 @@ surface stands at least `toe_height_diameters` diameters above the plate (this i
 scattered monolayer of run-away particles), and fit a straight generatrix h = a + b r by least
 squares through the bins whose centres lie in [fit_lo, fit_hi] x toe radius. The side's angle
 is atan(-b). The pile's angle is the mean over sides; the spread over sides is reported too.
+
+A side is read only when its window holds at least `min_fit_bins` surface bins. A bin's height
+is a sphere top, uncertain by about +-1/2 diameter (uniform, sd d/sqrt(12)); through n bins one
+diameter apart that alone gives the slope a standard error of 1 / sqrt(n (n^2 - 1)): 0.41, 0.20,
+0.13 for n = 2, 3, 4 (22, 11, 7 degrees near a flat flank). The default of 4
+keeps that quantisation error under about 7 degrees: a layer two or three seeds thick has a toe
+a few bins out, whose two- or three-bin "flanks" read anything from -60 to +20 degrees.
 """
 from __future__ import annotations
 
@@ -35,18 +42,22 @@ class PileAngle:
     cone_angle_deg: float               # atan(H / mean toe radius), a cross-check
     height_m: float
     toe_radius_m: float
+    bin_m: float = float("nan")          # the particle diameter the bins and toe height were set by
     sides: list[SideProfile] = field(repr=False, default_factory=list)
 
 
 def measure_pile_angle(x: np.ndarray, radius: np.ndarray, axis_xy=(0.0, 0.0), plate_z: float = 0.0,
                        n_sides: int = 8, bin_diameters: float = 1.0, toe_height_diameters: float = 2.0,
-                       fit_lo: float = 0.2, fit_hi: float = 0.8, bin_m: float | None = None) -> PileAngle:
+                       fit_lo: float = 0.2, fit_hi: float = 0.8, bin_m: float | None = None,
+                       min_fit_bins: int = 4) -> PileAngle:
     """`bin_m`: the particle diameter that sets the bin width and toe height (default: the
     mean sphere diameter; pass the particles' mean size for clumps)."""
     if n_sides < 4:
         raise ValueError(f"read the pile on at least 4 sides (got {n_sides})")
     if not (0.0 <= fit_lo < fit_hi <= 1.0):
         raise ValueError(f"fit window [{fit_lo}, {fit_hi}] must satisfy 0 <= lo < hi <= 1 (fractions of the toe radius)")
+    if min_fit_bins < 2:
+        raise ValueError(f"a generatrix needs at least 2 surface bins (min_fit_bins = {min_fit_bins})")
     x = np.asarray(x, dtype=np.float64)
     if x.shape[0] < 10:
         raise ValueError("a pile needs at least 10 particles to read an angle")
@@ -74,10 +85,10 @@ def measure_pile_angle(x: np.ndarray, radius: np.ndarray, axis_xy=(0.0, 0.0), pl
                 break
         toe = (last + 1) * dr
         sel = (centres >= fit_lo * toe) & (centres <= fit_hi * toe) & np.isfinite(height)
-        if sel.sum() >= 2:
+        if sel.sum() >= min_fit_bins:
             slope, intercept = np.polyfit(centres[sel], height[sel] - plate_z, 1)
             angle = math.degrees(math.atan(-slope))
-        else:  # too flat or too small to fit a flank on this side
+        else:  # too flat or too small to fit a flank on this side: not read
             slope, intercept, angle = np.nan, np.nan, np.nan
         sides.append(SideProfile(math.degrees(2 * np.pi * (s + 0.5) / n_sides), centres, height - plate_z,
                                  toe, float(intercept), float(slope), angle))
@@ -88,7 +99,7 @@ def measure_pile_angle(x: np.ndarray, radius: np.ndarray, axis_xy=(0.0, 0.0), pl
     mean = float(np.mean(finite)) if finite else float("nan")
     sd = float(np.std(finite, ddof=1)) if len(finite) > 1 else float("nan")
     cone = math.degrees(math.atan(height / toe_mean)) if toe_mean > 0 else float("nan")
-    return PileAngle(mean, angles, sd, cone, height, toe_mean, sides)
+    return PileAngle(mean, angles, sd, cone, height, toe_mean, d, sides)
 
 
 def profile_curvature(pile: PileAngle, fit_lo: float = 0.2, fit_hi: float = 0.8) -> float:

@@ -126,6 +126,20 @@ class RunStore:
             self._db.execute("ROLLBACK")
             raise
 
+    def amend_outputs(self, key: str, changes: Mapping[str, float]) -> dict:
+        """Overwrite some outputs of a completed run (e.g. its pile re-read by a corrected reader)
+        and return the previous values of those outputs. Its inputs, seed, times and code version
+        (the simulation's) are kept."""
+        row = self._db.execute("SELECT outputs FROM runs WHERE key = ?", (key,)).fetchone()
+        if row is None:
+            raise KeyError(f"no completed run with key {key} in {self.path}")
+        outputs = json.loads(row[0])
+        before = {k: outputs.get(k) for k in changes}
+        outputs.update({k: float(v) for k, v in changes.items()})
+        self._db.execute("UPDATE runs SET outputs = ? WHERE key = ?",  # one statement: atomic
+                         (json.dumps(outputs, default=_json_default), key))
+        return before
+
     def count(self, stage: str | None = None) -> int:
         if stage is None:
             return int(self._db.execute("SELECT COUNT(*) FROM runs").fetchone()[0])

@@ -191,3 +191,26 @@ def test_range_flags_name_side_and_measured_range():
     assert f.loc["B", "status"] == "above" and f.loc["B", "measured_high"] == 0.07
     assert f.loc["C", "status"] == "below" and f.loc["C", "outside_screening"]
     assert f.loc["E", "status"] == "inside" and not f.loc["E", "flag"]
+
+
+def test_reread_applies_the_current_reader_to_stored_piles_from_their_snapshots(tmp_path):
+    from app.commands.calibrate import reread_piles
+    from tests.test_dem_measure import R, cone
+    x = cone(30.0, 20 * 2 * R, np.random.default_rng(2))
+    np.savez_compressed(tmp_path / "pile_77.npz", positions_m=x, radii_m=np.full(len(x), R))
+    np.savez_compressed(tmp_path / "pile_78.npz", positions_m=x, radii_m=np.full(len(x), R))
+    with RunStore(tmp_path / "s.sqlite", version="test") as store:
+        stale = {"angle_of_repose_deg": -14.9, "sides_read": 7.0, "wall_time_s": 60.0}
+        store.commit_run("k77", "cal/screening", {"B": 0.01}, 77, stale, "t0", "t1")
+        store.commit_run("other", "other-cal/screening", {"B": 0.01}, 78, stale, "t0", "t1")
+        changed = reread_piles(store, "cal", tmp_path)
+        assert list(changed["seed"]) == [77]  # another calibration's run with seed 78 is left alone
+        amended = store.get("k77")
+        assert amended["angle_of_repose_deg"] == pytest.approx(30.0, abs=1.0)
+        assert amended["sides_read"] == 8.0 and amended["wall_time_s"] == 60.0  # the simulation's own record kept
+        assert store.get("other")["angle_of_repose_deg"] == -14.9
+        assert reread_piles(store, "cal", tmp_path).empty  # a second re-read changes nothing
+    with pytest.raises(ValueError, match="pile snapshot"):
+        from dem.rigs.calibration import reread_snapshot
+        (tmp_path / "pile_x.npz").write_bytes(b"not a zip")
+        reread_snapshot(tmp_path / "pile_x.npz")

@@ -62,7 +62,7 @@ def test_profile_curvature_of_straight_and_curved_flanks():
     r = (np.arange(30) + 0.5) * 1e-3
     for c in (0.0, 10.0, -10.0):
         h = 0.02 - 0.5 * r + c * r * r
-        pile = PileAngle(0.0, [], 0.0, 0.0, 0.02, 0.03, [SideProfile(0.0, r, h, 0.03, 0.0, 0.0, 0.0)] * 4)
+        pile = PileAngle(0.0, [], 0.0, 0.0, 0.02, 0.03, sides=[SideProfile(0.0, r, h, 0.03, 0.0, 0.0, 0.0)] * 4)
         kappa = profile_curvature(pile)
         sel = (r >= 0.2 * 0.03) & (r <= 0.8 * 0.03)
         slope = -0.5 + 2.0 * c * float(np.mean(r[sel]))

@@ -29,7 +29,8 @@ import numpy as np
 import pandas as pd
 
 from dem.rigs.calibration import (COMPONENTS, PHYSICAL_LIMITS, CalibrationConfig, calibrated_card, calibrated_pairs,
-                                  card_toml, load_calibration_config, parse_pair_parameter, range_flags, table_record)
+                                  card_toml, load_calibration_config, parse_pair_parameter, range_flags, reread_snapshot,
+                                  table_record)
 from dem.rigs.lifting_cylinder import LiftingCylinderGeometry
 from doe.anova import predict
 from doe.ascent import steepest_ascent_path
@@ -222,6 +223,31 @@ def _paper_significance(config: CalibrationConfig, effects: pd.DataFrame) -> pd.
             row["paper_moved_tables10_13"] = r.name in paper_moved
         rows.append(row)
     return pd.DataFrame(rows)
+
+
+def reread_piles(store: RunStore, calibration: str, piles_dir: str | Path) -> pd.DataFrame:
+    """Re-read every stored pile of `calibration` that has a snapshot in `piles_dir` with the
+    current reader and amend its outputs in the store, so the stages computed from them next
+    use the corrected readings without simulating again. Returns one row per pile whose
+    angle reading changed (seed, stage, before, after). A seed shared by two stored runs is
+    skipped: its one snapshot cannot say which run it belongs to."""
+    runs = store.runs(f"{calibration}/")
+    counts = runs["seed"].value_counts() if len(runs) else pd.Series(dtype=int)
+    by_seed = {int(seed): (key, stage) for seed, key, stage in zip(runs.get("seed", []), runs.get("key", []),
+                                                                    runs.get("stage", []))}
+    changed = []
+    for path in sorted(Path(piles_dir).glob("pile_*.npz")):
+        seed, responses = reread_snapshot(path)
+        if seed not in by_seed or counts[seed] > 1:
+            continue
+        key, stage = by_seed[seed]
+        before = store.amend_outputs(key, responses)
+        old = before.get("angle_of_repose_deg")
+        if old is None or not math.isclose(old, responses["angle_of_repose_deg"], abs_tol=1e-9):
+            changed.append({"seed": seed, "stage": stage, "angle_before_deg": old,
+                            "angle_after_deg": responses["angle_of_repose_deg"],
+                            "sides_read_after": responses["sides_read"]})
+    return pd.DataFrame(changed, columns=["seed", "stage", "angle_before_deg", "angle_after_deg", "sides_read_after"])
 
 
 def run_calibration(config: CalibrationConfig, store: RunStore, executor=None, calibration: str | None = None,
@@ -670,6 +696,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("--rule", choices=["nearest_centre", "desirability"], help="how the optimum is picked")
     parser.add_argument("--seed", type=int, help="base random seed of the whole calibration")
     parser.add_argument("--out", help="run folder (default: runs/<name>)")
+    parser.add_argument("--reread", action="store_true",
+                        help="first re-read the stored piles from the run folder's snapshots with the current reader")
     parser.add_argument("--dry-run", action="store_true", help="print the set-up and exit without simulating")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
 
@@ -784,6 +812,12 @@ def run(args) -> int:
     executor, client = make_executor(args.executor, args.workers, args.threads, args.scheduler, _stderr)
     try:
         with RunStore(store_path) as store:
+            if args.reread:
+                changed = reread_piles(store, name, out_dir / "piles")
+                _stderr(f"re-read the stored piles: {len(changed)} readings changed")
+                for r in changed.itertuples():
+                    _stderr(f"  {r.stage} seed {r.seed}: {r.angle_before_deg:.2f} -> {r.angle_after_deg:.2f} deg "
+                            f"({int(r.sides_read_after)} sides read)")
             outcome = run_calibration(config, store, executor, calibration=name)
     finally:
         if client is not None:

@@ -172,8 +172,11 @@ def main(argv=None) -> int:
     if args.switch_interval_ms is not None:
         from app.gui import lab as lab_module
         lab_module.GIL_SWITCH_INTERVAL_S = args.switch_interval_ms * 1e-3
-    out = measure(args.particles, args.steps, args.warmup, args.rounds, args.browser,
-                  log=lambda text: print(text, file=sys.stderr, flush=True))
+    import contextlib
+    # viser prints its banner and "Server stopped" on stdout: keep stdout for the result
+    with contextlib.redirect_stdout(sys.stderr):
+        out = measure(args.particles, args.steps, args.warmup, args.rounds, args.browser,
+                      log=lambda text: print(text, file=sys.stderr, flush=True))
     if args.json:
         print(json.dumps(out, indent=2))
     else:

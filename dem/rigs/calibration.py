@@ -35,6 +35,7 @@ import pandas as pd
 from dem.contact import ROLLING_MODELS, ContactModel
 from dem.materials import (ASSETS_DIR, PAIR_PARAMETERS, MaterialSet, _PAIR_BOUNDS, load_card_table,
                            load_material_card, pair_key)
+from dem.measure import PileAngle, measure_pile_angle
 from dem.rigs.lifting_cylinder import LiftingCylinderGeometry, LiftingCylinderTest, Pour
 from dem.simulation import set_threads
 
@@ -232,15 +233,7 @@ class PileSimulator:
             seed = int(row["seed"])
             start = time.perf_counter()
             result = self.pile(values, seed)
-            angles = [a for a in result.angles_by_side_deg if a is not None and math.isfinite(a)]
-            angle = float(np.mean(angles)) if angles else 0.0
-            out.append({
-                "angle_of_repose_deg": angle,
-                "angle_sd_deg": float(np.std(angles, ddof=1)) if len(angles) > 1 else 0.0,
-                "cone_angle_deg": _finite(result.cone_angle_deg),
-                "sides_read": float(len(angles)),
-                "pile_height_mm": _finite(result.pile_height_m * 1e3),
-                "toe_radius_mm": _finite(result.toe_radius_m * 1e3),
+            out.append(pile_responses(result.pile) | {
                 "sim_time_s": float(result.sim_time_s),
                 "wall_time_s": float(time.perf_counter() - start),
             })
@@ -248,9 +241,42 @@ class PileSimulator:
                 folder = Path(self.snapshot_dir)
                 folder.mkdir(parents=True, exist_ok=True)
                 np.savez_compressed(folder / f"pile_{seed}.npz", positions_m=result.positions_m, radii_m=result.radii_m,
-                                    angle_deg=angle, angles_by_side_deg=np.array(result.angles_by_side_deg, float),
-                                    toe_radius_m=result.toe_radius_m, values=json.dumps(values))
+                                    angle_deg=out[-1]["angle_of_repose_deg"],
+                                    angles_by_side_deg=np.array(result.angles_by_side_deg, float),
+                                    toe_radius_m=result.toe_radius_m, values=json.dumps(values),
+                                    bin_m=result.pile.bin_m, n_sides=len(result.angles_by_side_deg))
         return pd.DataFrame(out, index=runs.index)
+
+
+def pile_responses(pile: PileAngle) -> dict[str, float]:
+    """The responses a calibration records from one pile reading (see `__call__`)."""
+    angles = [a for a in pile.angles_by_side_deg if a is not None and math.isfinite(a)]
+    return {
+        "angle_of_repose_deg": float(np.mean(angles)) if angles else 0.0,
+        "angle_sd_deg": float(np.std(angles, ddof=1)) if len(angles) > 1 else 0.0,
+        "cone_angle_deg": _finite(pile.cone_angle_deg),
+        "sides_read": float(len(angles)),
+        "pile_height_mm": _finite(pile.height_m * 1e3),
+        "toe_radius_mm": _finite(pile.toe_radius_m * 1e3),
+    }
+
+
+def reread_snapshot(path) -> tuple[int, dict[str, float]]:
+    """(random seed, responses) of a saved pile (`pile_<seed>.npz`) read again with the current
+    `dem.measure` reader, so a better reader can be applied to piles already simulated. Snapshots
+    written before they recorded the reader's bin width were all of seeds, read with the mean
+    sphere diameter on 8 sides: those defaults are assumed for them."""
+    path = Path(path)
+    try:
+        seed = int(path.stem.split("_", 1)[1])
+        with np.load(path) as d:
+            x, r = d["positions_m"], d["radii_m"]
+            bin_m = float(d["bin_m"]) if "bin_m" in d else None
+            n_sides = int(d["n_sides"]) if "n_sides" in d else 8
+    except (OSError, KeyError, IndexError, ValueError) as e:
+        raise ValueError(f"{path}: not a pile snapshot written by a calibration (pile_<seed>.npz): {e}") from e
+    on_base = x[:, 2] > -r
+    return seed, pile_responses(measure_pile_angle(x[on_base], r[on_base], bin_m=bin_m, n_sides=n_sides))
 
 
 def _finite(v: float) -> float:

@@ -191,6 +191,18 @@ class Pour:
         return cls(np.asarray(population.keys), np.asarray(population.scales, dtype=np.float64), dict(templates),
                    {k: k.split("/")[0] for k in templates})
 
+    def equivalent_diameters(self) -> np.ndarray:
+        """Diameter of the sphere of each particle's volume (union volume for a clump): the size
+        a pile of non-spherical particles is read and settled on. A 15 mm stalk 3.6 mm thick
+        has a 15 mm bounding diameter but lies 3.6 mm high; its 6.0 mm equivalent diameter is
+        the usual compromise (a sphere is its own)."""
+        def volume(t):
+            if hasattr(t, "volume_m3"):
+                return float(t.volume_m3)
+            return 4.0 / 3.0 * math.pi * float(t.radii_m[0]) ** 3  # one sphere
+        d = {k: (6.0 * volume(t) / math.pi) ** (1.0 / 3.0) for k, t in self.templates.items()}
+        return np.array([d[k] for k in self.keys]) * self.scales
+
     def bounding_radii(self) -> np.ndarray:
         reach = {k: float(np.max(np.linalg.norm(t.centres_m, axis=1) + t.radii_m)) for k, t in self.templates.items()}
         return np.array([reach[k] for k in self.keys]) * self.scales
@@ -270,7 +282,7 @@ class LiftingCylinderTest:
         self.component = "+".join(sorted(set(pour.materials.values())))
         r_cyl = 0.5 * geometry.cylinder_inner_diameter_m
         bounding = pour.bounding_radii()
-        self.particle_diameter_m = float(np.mean(2 * bounding))
+        self.particle_diameter_m = float(np.mean(pour.equivalent_diameters()))
         centres = pack_cylinder(bounding, r_cyl, geometry.fill_bottom_m, geometry.fill_top_m, rng)
         state, bodies = build_particles(pour, materials, centres, rng)
         self.cylinder = Cylinder(base=np.array([0.0, 0.0, geometry.cylinder_gap_m]), axis=np.array([0.0, 0.0, 1.0]),
