@@ -8,6 +8,13 @@ scattered monolayer of run-away particles), and fit a straight generatrix h = a 
 squares through the bins whose centres lie in [fit_lo, fit_hi] x toe radius. The side's angle
 is atan(-b). The pile's angle is the mean over sides; the spread over sides is reported too.
 
+Where the fitted line still stands above half the side's height at the toe, the window lies on
+the flat top of a column or mesa (a cohesive material that keeps the cylinder's shape) and the
+flank is the cliff beyond it; that side's angle is read from the silhouette instead, the
+outermost particle extent at each height between the toe height and 80% of the side's height
+(`_cliff_angle`; 90 deg for a vertical wall). Only a side standing at least 4 diameters above
+the toe height is read so: a low mound's flat profile is its flank.
+
 A side is read only when its window holds at least `min_fit_bins` surface bins. A bin's height
 is a sphere top, uncertain by about +-1/2 diameter (uniform, sd d/sqrt(12)); through n bins one
 diameter apart that alone gives the slope a standard error of 1 / sqrt(n (n^2 - 1)): 0.41, 0.20,
@@ -88,6 +95,15 @@ def measure_pile_angle(x: np.ndarray, radius: np.ndarray, axis_xy=(0.0, 0.0), pl
         if sel.sum() >= min_fit_bins:
             slope, intercept = np.polyfit(centres[sel], height[sel] - plate_z, 1)
             angle = math.degrees(math.atan(-slope))
+            side_top = float(np.nanmax(height[: last + 1])) - plate_z
+            toe_h = h_toe - plate_z
+            if side_top - toe_h >= 4 * d and intercept + slope * toe > toe_h + 0.5 * (side_top - toe_h):
+                # the line still stands above half the height at the toe: the window lies on a
+                # plateau (a column or mesa) and the flank is the cliff beyond it. Only on a side
+                # standing 4 diameters above the toe height, which gives the silhouette five
+                # levels or more (a low mound's flat profile is its flank, not a plateau)
+                angle = _cliff_angle(r[in_side], radius[in_side], top[in_side] - plate_z, toe + d, toe_h,
+                                     0.8 * side_top, 0.5 * d, min_fit_bins)
         else:  # too flat or too small to fit a flank on this side: not read
             slope, intercept, angle = np.nan, np.nan, np.nan
         sides.append(SideProfile(math.degrees(2 * np.pi * (s + 0.5) / n_sides), centres, height - plate_z,
@@ -100,6 +116,21 @@ def measure_pile_angle(x: np.ndarray, radius: np.ndarray, axis_xy=(0.0, 0.0), pl
     sd = float(np.std(finite, ddof=1)) if len(finite) > 1 else float("nan")
     cone = math.degrees(math.atan(height / toe_mean)) if toe_mean > 0 else float("nan")
     return PileAngle(mean, angles, sd, cone, height, toe_mean, d, sides)
+
+
+def _cliff_angle(r, radius, top, r_max, z_lo, z_hi, dz, min_levels) -> float:
+    """Angle of a steep flank from the pile's silhouette: at heights z from z_lo to z_hi, every
+    dz, the outermost extent r + R of the particles (inside r_max) whose top reaches z; a line
+    r = a + m z through those levels gives atan(-1/m), 90 deg for a vertical wall (an overhang
+    is read as vertical too). nan with fewer than `min_levels` levels."""
+    levels = np.arange(z_lo, z_hi, dz)
+    inside = r <= r_max
+    outer = [float(np.max((r + radius)[inside & (top >= z)], initial=-np.inf)) for z in levels]
+    ok = np.isfinite(outer)
+    if ok.sum() < min_levels:
+        return float("nan")
+    m, _ = np.polyfit(levels[ok], np.asarray(outer)[ok], 1)
+    return min(90.0, math.degrees(math.atan2(1.0, -m)))
 
 
 def profile_curvature(pile: PileAngle, fit_lo: float = 0.2, fit_hi: float = 0.8) -> float:

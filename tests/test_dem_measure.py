@@ -81,3 +81,26 @@ def test_a_pile_of_clumps_is_read_on_the_volume_equivalent_diameter():
     assert 2 * pour.bounding_radii()[0] > 2 * d_v  # 15 mm long, about 6 mm equivalent
     seeds = Pour.spheres(3, R, "seed", 1200.0, 0.0, np.random.default_rng(0))
     assert np.allclose(seeds.equivalent_diameters(), 2 * seeds.bounding_radii())
+
+
+def column(radius_m: float, height_m: float, rng) -> np.ndarray:
+    """A standing column (a cohesive fill that kept the lifted cylinder's shape) with a few
+    seeds spilled on the plate around it."""
+    g = np.arange(-radius_m + R, radius_m, D)
+    x, y, z = np.meshgrid(g, g, np.arange(R, height_m - R, 0.87 * D), indexing="ij")
+    p = np.stack([x.ravel(), y.ravel(), z.ravel()], axis=1)
+    p = p[np.hypot(p[:, 0], p[:, 1]) <= radius_m - R]
+    p[:, :2] += rng.uniform(-0.1 * D, 0.1 * D, size=(len(p), 2))
+    phi = rng.uniform(0, 2 * np.pi, 30)
+    spill = np.column_stack([(radius_m + 3 * D) * np.cos(phi), (radius_m + 3 * D) * np.sin(phi), np.full(30, R)])
+    return np.concatenate([p, spill])
+
+
+def test_a_standing_column_reads_as_a_wall_not_its_flat_top():
+    # the radius window lies on the column's flat top (a line through it reads ~0 deg, or below
+    # on a noisy top); its flank is the vertical wall, read from the silhouette. The wall's
+    # outer extent is jittered by 0.1 d over 20 d of height: within 5 deg of vertical
+    x = column(10e-3, 30 * D, np.random.default_rng(4))
+    pile = measure_pile_angle(x, np.full(len(x), R))
+    assert all(a > 85.0 for a in pile.angles_by_side_deg)
+    assert pile.cone_angle_deg > 70.0

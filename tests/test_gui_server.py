@@ -148,3 +148,16 @@ def test_particles_tab_builds_and_shows_a_template(lab):
     name, content = lab.last_download
     assert name == "material_card.toml" and b"[calibrated]" in content
     lab.set_view("pile")
+
+
+def test_calibration_on_dem_piles_gets_its_own_session_on_the_contacts_rolling_model(lab):
+    from app.gui.calibration import DemPiles
+    from app.gui.lab import SIMULATORS
+    lab.cal_sim.value = SIMULATORS[1]
+    session = lab._pipeline()
+    assert isinstance(session.simulate, DemPiles) and session.next_stage() == "screening"
+    lab.contacts.set_rolling("epsd")
+    assert lab._pipeline() is session and session.simulate.simulator.rolling == "epsd"
+    lab.cal_sim.value = SIMULATORS[0]
+    assert not isinstance(lab._pipeline().simulate, DemPiles)  # back to the screening fit, its own stages
+    lab.contacts.set_rolling("edem")

@@ -273,3 +273,20 @@ def test_level_set_segments_lie_on_the_level():
     assert img.shape == (64, 64, 3) and img.dtype == np.uint8
     red = (img[..., 0] > 200) & (img[..., 1] < 60)
     assert red.any()
+
+
+def test_dem_piles_simulate_real_piles_on_the_contacts_tab_card(tmp_path, one_thread):
+    from app.gui.calibration import dem_piles
+    c = ContactsModel()
+    c.set_rolling("relative")
+    sim = dem_piles(c).simulator
+    assert sim.rolling == "relative" and sim.n_particles == 600 and [f.name for f in sim.factors] == list("ABCDEF")
+    centre = {f.name: f.centre for f in paper_factors()}
+    rows = pd.DataFrame([centre | {"B": 0.01, "E": 0.01, "seed": 1}, centre | {"B": 0.25, "E": 0.18, "seed": 1}])
+    out = dem_piles(ContactsModel())(rows)
+    # the CI calibration's rig: rolling friction far above Table 3 raises the angle by > 10 deg
+    assert out["angle_deg"].iloc[1] > out["angle_deg"].iloc[0] + 10.0  # the stages' response column
+    from dem.materials import DEFAULT_MATERIAL_CARD
+    c.load_card_bytes("mine.toml", DEFAULT_MATERIAL_CARD.read_bytes())  # uploaded: no file to read it from
+    with pytest.raises(ValueError, match="uploaded"):
+        dem_piles(c)

@@ -10,7 +10,9 @@ verification):
                      table written to an optional run store (so a stage can be resumed, re-run with
                      other settings, or loaded back). The GUI's default simulate is
                      `paper_surrogate()`: the paper's screening fit (Table 8, corrected) with its
-                     residual noise, a stand-in until a DEM pile rig is wired in as `simulate`.
+                     residual noise, instant. `dem_piles()` is the other: real lifting-cylinder
+                     piles (dem.rigs.calibration.PileSimulator over Table 7's six factors) at
+                     classroom size, on the Contacts tab's card and rolling model.
 
 The GUI shows these tables; it computes none of them. Nothing here imports viser.
 """
@@ -213,6 +215,44 @@ def paper_surrogate(report: dict | None = None) -> PolynomialLaw:
     coefs = {row["term"]: float(row["coefficient"]) for row in c["coefficients"]}
     sd = next(float(s["value"]) for s in c["statistics"] if s["statistic"] == "std_dev")
     return PolynomialLaw.from_mapping(paper_factors(), coefs, noise_sd=sd, response=ANGLE)
+
+
+# A lifting-cylinder rig small enough to watch a calibration fill in: 600 seeds in a 12 mm
+# cylinder on a short schedule (the CI calibration's rig, tests/test_calibrate_dem.py), about 3 s
+# a pile on one core of this project's machines. Its angles are not the 3,000-seed rig's.
+CLASSROOM_SEEDS = 600
+CLASSROOM_GEOMETRY = {"cylinder_inner_diameter_m": 0.012, "cylinder_height_m": 0.046, "fill_top_m": 0.045,
+                      "fill_time_s": 0.2, "lift_speed_m_s": 0.1, "lift_height_m": 0.005, "rest_max_s": 0.2}
+
+
+@dataclass
+class DemPiles:
+    """A PileSimulator whose flank reading is also given as the stages' response column."""
+    simulator: object  # dem.rigs.calibration.PileSimulator
+
+    def __call__(self, runs: pd.DataFrame) -> pd.DataFrame:
+        out = self.simulator(runs)
+        out.insert(0, ANGLE, out["angle_of_repose_deg"])
+        return out
+
+
+def dem_piles(contacts, n_particles: int = CLASSROOM_SEEDS, snapshot_dir: str | Path | None = None) -> DemPiles:
+    """simulate(runs) on real DEM piles: the seed calibration's simulator (Table 7's factors A-F,
+    which are every seed-seed and seed-steel pair parameter) at classroom size, on the material
+    card and with the rolling model of `contacts` (an app.gui.contacts.ContactsModel) as they
+    are now."""
+    from dataclasses import replace
+
+    from dem.rigs.calibration import load_calibration_config
+    if not Path(contacts.card_path).is_file():
+        raise ValueError(f"the material card {contacts.card_path} was uploaded, not read from a file: DEM piles "
+                         "read the card's material properties from disk; save it and load it by path")
+    cfg = load_calibration_config("seed", overrides={
+        "calibration": {"n_particles": int(n_particles), "material_card": str(Path(contacts.card_path).resolve()),
+                        "contact_set": contacts.contact_set},
+        "geometry": CLASSROOM_GEOMETRY})
+    return DemPiles(replace(cfg.simulator, rolling=contacts.rolling, threads=1,
+                            snapshot_dir=None if snapshot_dir is None else str(snapshot_dir)))
 
 
 @dataclass

@@ -24,8 +24,8 @@ import viser
 import viser.uplot as uplot
 
 from app.gui import charts
-from app.gui.calibration import (STAGE_KEYS, STAGE_TITLES, PipelineSession, PipelineSettings, StageView,
-                                 paper_stages_for, paper_surrogate, stage_text)
+from app.gui.calibration import (CLASSROOM_SEEDS, STAGE_KEYS, STAGE_TITLES, PipelineSession, PipelineSettings,
+                                 StageView, dem_piles, paper_stages_for, paper_surrogate, stage_text)
 from app.gui.contacts import PARAMETER_LABELS, PRESETS, SLIDER_SPAN, ContactsModel
 from app.gui.engine import PileRecording, PileRunner, PileSettings, generatrices
 from app.gui.gap import GapSession, GapTab
@@ -42,6 +42,7 @@ log = logging.getLogger("reposelab.gui")
 VIEWS = ("pile", "particle template", "response surface")
 POURS = ("seed spheres", "mixture (Particles tab)")
 SOURCES = ("paper (reproduced)", "pipeline (simulate)")
+SIMULATORS = ("paper's screening fit (instant)", f"DEM piles, {CLASSROOM_SEEDS} seeds (~3 s each)")
 SHORT = {"static_friction": "μs", "rolling_friction": "μr", "restitution": "e"}
 VIEW_SIZE_M = 0.03  # the template and the surface are scaled to about the pile's size
 # Python's GIL switch interval for the lab's process (None: leave Python's 5 ms). Shortening it was
@@ -65,6 +66,7 @@ class ReposeLab:
         self.paper = paper_stages_for(self.contacts.card)
         self._simulate = simulate
         self.pipeline: PipelineSession | None = None
+        self._pipeline_dem = False
         self.messages: list[tuple[str, str, str]] = []   # (kind, title, body): what was notified
         self.last_download: tuple[str, bytes] | None = None
         self.frame_hz = float(frame_hz)
@@ -574,6 +576,8 @@ class ReposeLab:
             self.cal_steps = g.add_number("Ascent steps", ps.n_steps, min=2, max=20, step=1)
             self.cal_reps = g.add_number("Replicates", ps.replicates, min=1, max=10, step=1)
             self.cal_seed = g.add_number("Seed", ps.seed, step=1)
+            self.cal_sim = g.add_dropdown("Simulate with", SIMULATORS, initial_value=SIMULATORS[0],
+                                          hint="DEM piles use the Contacts tab's card and rolling model")
             self.cal_store = g.add_text("Run store (.sqlite, optional)", "")
         self.cal_run = g.add_button("Run next stage", icon=viser.Icon.PLAYER_PLAY, color="green")
         self.cal_run.on_click(self._guard("run the next stage", self._on_cal_run_next))
@@ -597,9 +601,14 @@ class ReposeLab:
         self._cal_view: StageView | None = None
 
     def _pipeline(self) -> PipelineSession:
-        if self.pipeline is None:
-            simulate = self._simulate if self._simulate is not None else paper_surrogate(self.paper.report)
+        dem = self.cal_sim.value == SIMULATORS[1]
+        if self.pipeline is None or self._pipeline_dem != dem:  # another simulator: its own stages
+            simulate = dem_piles(self.contacts) if dem else (
+                self._simulate if self._simulate is not None else paper_surrogate(self.paper.report))
             self.pipeline = PipelineSession(simulate, on_change=self._cal_dirty.set)
+            self._pipeline_dem = dem
+        elif dem and not self.pipeline.running:  # the Contacts tab as it is when a stage starts
+            self.pipeline.simulate = dem_piles(self.contacts)
         s = self.pipeline.settings
         s.target_deg, s.alpha = float(self.cal_target.value), float(self.cal_alpha.value)
         s.n_steps, s.replicates, s.seed = int(self.cal_steps.value), int(self.cal_reps.value), int(self.cal_seed.value)
