@@ -119,7 +119,8 @@ class GapLab:
             finally:
                 if store is not None:
                     store.close()
-            self._surrogate = build_surrogate(self.sim.keys(), params, cands, results, self.seeds)
+            self._surrogate = build_surrogate(self.sim.keys(), params, cands, results, self.seeds,
+                                              bounds=self.sim.bounds())
         return self._surrogate
 
     def with_ranges(self, measured: pd.DataFrame) -> pd.DataFrame:

@@ -138,6 +138,7 @@ class Surrogate:
     noise_sd: np.ndarray            # DEM replicate sd per response (0 where deterministic)
     effects: dict[str, EffectCurve] = field(default_factory=dict)
     candidates: dict[str, Candidate] = field(default_factory=dict)
+    bounds: np.ndarray | None = None  # (n_keys, 2): what each rig can read; predictions are clipped to it
 
     @property
     def theta0(self) -> np.ndarray:
@@ -153,14 +154,17 @@ class Surrogate:
         rows[np.arange(len(ranged)), ranged] = 1.0
         effects = {n: EffectCurve(c.off, c.strengths, np.hstack([c.delta, np.zeros((len(c.strengths), len(ranged)))]))
                    for n, c in self.effects.items()}
+        bounds = None if self.bounds is None else np.vstack([self.bounds, np.tile([-np.inf, np.inf], (len(ranged), 1))])
         return Surrogate(keys, self.parameters, np.r_[self.y0, self.theta0[ranged]], np.vstack([self.J, rows]),
-                         np.r_[self.noise_sd, np.zeros(len(ranged))], effects, dict(self.candidates))
+                         np.r_[self.noise_sd, np.zeros(len(ranged))], effects, dict(self.candidates), bounds)
 
     def predict(self, theta: np.ndarray, effect: str | None = None, strength: float | None = None) -> np.ndarray:
         y = self.y0 + self.J @ (np.asarray(theta, dtype=float) - self.theta0)
         if effect is not None:
             y = y + self.effects[effect](strength)
-        return y
+        # a response at a rig's limit stays there (an incline that reached its 90 deg stop), where
+        # the linear and quadratic terms would carry it past
+        return y if self.bounds is None else np.clip(y, self.bounds[:, 0], self.bounds[:, 1])
 
     def to_frame(self) -> pd.DataFrame:
         out = pd.DataFrame({"key": self.keys, "centre": self.y0, "dem_sd": self.noise_sd})
@@ -230,8 +234,10 @@ def surrogate_points(parameters: Sequence[Parameter], candidates: Sequence[Candi
 
 
 def build_surrogate(keys: Sequence[str], parameters: Sequence[Parameter], candidates: Sequence[Candidate],
-                    results: Sequence[Mapping[str, float]], seeds: Sequence[int] = (0, 1)) -> Surrogate:
-    """The surrogate from the responses of `surrogate_points(parameters, candidates, seeds)`."""
+                    results: Sequence[Mapping[str, float]], seeds: Sequence[int] = (0, 1),
+                    bounds: Mapping[str, tuple[float, float]] | None = None) -> Surrogate:
+    """The surrogate from the responses of `surrogate_points(parameters, candidates, seeds)`;
+    `bounds` (by key) are the readable ranges its predictions are clipped to."""
     keys = list(keys)
 
     def vec(r):
@@ -255,7 +261,8 @@ def build_surrogate(keys: Sequence[str], parameters: Sequence[Parameter], candid
         order = np.argsort(np.abs(np.array(c.strengths) - c.off))
         effects[c.name] = EffectCurve(c.off, np.r_[c.off, np.array(c.strengths)[order]],
                                       np.vstack([np.zeros(len(keys)), np.array(d)[order]]))
-    return Surrogate(keys, list(parameters), y0, J, noise, effects, {c.name: c for c in candidates})
+    lim = None if bounds is None else np.array([bounds.get(k, (-np.inf, np.inf)) for k in keys], dtype=float)
+    return Surrogate(keys, list(parameters), y0, J, noise, effects, {c.name: c for c in candidates}, lim)
 
 
 # --------------------------------------------------------------------------------------------

@@ -157,3 +157,11 @@ def test_bad_arguments_are_refused_clearly(spec):
     with pytest.raises(ValueError, match="size"):
         battery.TESTS["collision"].run(spec, size="medium")
     assert [k.split(".")[0] for k, _ in battery.battery_responses(component="cluster")][-1] == "free_fall"
+
+
+def test_every_response_says_what_its_rig_can_read():
+    bounds = dict((k, r.bounds) for k, r in battery.battery_responses())
+    assert bounds["incline_steel.sliding_angle_deg"] == (0.0, 90.0)  # the plane stops at vertical
+    assert bounds["rebound.ratio_200mm"] == (0.0, 1.0) and bounds["collision.restitution"] == (0.0, 1.0)
+    assert bounds["angle_of_repose.paper_cone_deg"] == (0.0, 90.0)
+    assert all(lo < hi for lo, hi in bounds.values())

@@ -111,3 +111,21 @@ def test_bad_measured_tables_say_what_to_change():
         read_measured(pd.DataFrame({"test": ["a"], "value": [1.0]}))
     with pytest.raises(ValueError, match="sd > 0"):
         read_measured(pd.DataFrame({"test": ["a"], "component": ["seed"], "response": ["r"], "value": [1.0], "sd": [0.0]}))
+
+
+def test_a_response_at_its_rigs_limit_is_not_predicted_past_it():
+    # an incline that stops at 90 deg: the effect's curve through the baseline 30, (1, 60) and
+    # (2, 90) would carry it to 120 deg at strength 3; the rig cannot read that
+    keys, cands, params = ["incline.slide", "rebound.h1"], [Candidate("cohesion", 0.0, (1.0, 2.0))], PARAMS[:1]
+    pts = surrogate_points(params, cands, seeds=(0, 1))
+    values = {None: (30.0, 0.2), 1.0: (60.0, 0.2), 2.0: (90.0, 0.2)}
+    results = [dict(zip(keys, values[p["strength"] if p["effect"] else None])) for p in pts]
+    bounded = build_surrogate(keys, params, cands, results, seeds=(0, 1), bounds={"incline.slide": (0.0, 90.0)})
+    free = build_surrogate(keys, params, cands, results, seeds=(0, 1))
+    theta = bounded.theta0
+    assert free.predict(theta, "cohesion", 3.0)[0] == pytest.approx(120.0)
+    assert bounded.predict(theta, "cohesion", 3.0)[0] == 90.0
+    assert bounded.predict(theta, "cohesion", 1.5)[0] == pytest.approx(free.predict(theta, "cohesion", 1.5)[0])
+    ranged = bounded.with_ranges()  # the measured range of mu_s appended as a pseudo-response, unbounded
+    assert ranged.keys[-1] == "measured_range.mu_s" and ranged.bounds.shape == (3, 2)
+    assert ranged.predict(theta, "cohesion", 3.0)[0] == 90.0

@@ -218,7 +218,7 @@ def paper_surrogate(report: dict | None = None) -> PolynomialLaw:
 
 
 # A lifting-cylinder rig small enough to watch a calibration fill in: 600 seeds in a 12 mm
-# cylinder on a short schedule (the CI calibration's rig, tests/test_calibrate_dem.py), about 3 s
+# cylinder on a short schedule (the CI calibration's rig, tests/test_calibrate_dem.py), 2.5-4.7 s
 # a pile on one core of this project's machines. Its angles are not the 3,000-seed rig's.
 CLASSROOM_SEEDS = 600
 CLASSROOM_GEOMETRY = {"cylinder_inner_diameter_m": 0.012, "cylinder_height_m": 0.046, "fill_top_m": 0.045,

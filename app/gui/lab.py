@@ -42,7 +42,7 @@ log = logging.getLogger("reposelab.gui")
 VIEWS = ("pile", "particle template", "response surface")
 POURS = ("seed spheres", "mixture (Particles tab)")
 SOURCES = ("paper (reproduced)", "pipeline (simulate)")
-SIMULATORS = ("paper's screening fit (instant)", f"DEM piles, {CLASSROOM_SEEDS} seeds (~3 s each)")
+SIMULATORS = ("paper's screening fit (instant)", f"DEM piles, {CLASSROOM_SEEDS} seeds (~3.5 s each)")
 SHORT = {"static_friction": "μs", "rolling_friction": "μr", "restitution": "e"}
 VIEW_SIZE_M = 0.03  # the template and the surface are scaled to about the pile's size
 # Python's GIL switch interval for the lab's process (None: leave Python's 5 ms). Shortening it was

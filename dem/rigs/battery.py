@@ -60,6 +60,7 @@ class Response:
     unit: str
     real_sd: float
     sd_source: str
+    bounds: tuple[float, float] = (-math.inf, math.inf)  # what the rig can read at all (an incline stops at 90 deg)
 
 
 @dataclass(frozen=True)
@@ -135,8 +136,8 @@ def _restitution_sd(a: str, b: str, squared: bool = False, height_m: float | Non
 READ_HEIGHT_SD_M = 0.001
 
 
-def _responses(pairs) -> tuple[Response, ...]:
-    return tuple(Response(name, unit, float(sd), src) for name, unit, (sd, src) in pairs)
+def _responses(pairs, bounds=(-math.inf, math.inf)) -> tuple[Response, ...]:
+    return tuple(Response(name, unit, float(sd), src, bounds) for name, unit, (sd, src) in pairs)
 
 
 # --------------------------------------------------------------------------------------------
@@ -156,7 +157,8 @@ def _incline(surface: str):
 def _incline_responses(surface: str, component: str):
     other = "steel" if surface == "steel" else component
     return _responses([("sliding_angle_deg", "deg", _angle_sd("static_friction", component, other)),
-                       ("rolling_angle_deg", "deg", _angle_sd("rolling_friction", component, other))])
+                       ("rolling_angle_deg", "deg", _angle_sd("rolling_friction", component, other))],
+                      bounds=(0.0, 90.0))  # the plane tilts to vertical and stops
 
 
 DROP_HEIGHTS_M = (0.05, 0.2, 0.5)
@@ -171,7 +173,8 @@ def _rebound(spec, seed, size, component):
 
 
 def _rebound_responses(component: str):
-    return _responses([(_rebound_name(h), "-", _restitution_sd(component, "steel", True, h)) for h in DROP_HEIGHTS_M])
+    return _responses([(_rebound_name(h), "-", _restitution_sd(component, "steel", True, h)) for h in DROP_HEIGHTS_M],
+                      bounds=(0.0, 1.0))
 
 
 def _collision(spec, seed, size, component):
@@ -234,10 +237,12 @@ AOR_SD = {
     "toe_mm": (1.5, "estimate: the pile's edge read with a ruler to +-1 mm, ragged by about a seed diameter"),
 }
 AOR_UNITS = {"angle_deg": "deg", "cone_deg": "deg", "curvature_1_m": "1/m", "toe_mm": "mm"}
+AOR_BOUNDS = {"angle_deg": (-90.0, 90.0), "cone_deg": (0.0, 90.0), "toe_mm": (0.0, math.inf)}
 
 
 def _aor_responses():
-    return tuple(Response(f"{name}_{key}", AOR_UNITS[key], *AOR_SD[key]) for name, *_ in AOR_SETUPS for key in AOR_SD)
+    return tuple(Response(f"{name}_{key}", AOR_UNITS[key], *AOR_SD[key], AOR_BOUNDS.get(key, (-math.inf, math.inf)))
+                 for name, *_ in AOR_SETUPS for key in AOR_SD)
 
 
 DENSITY_RUN = {"small": dict(n=700, cup_diameter_m=0.014), "real": dict(n=4000, cup_diameter_m=0.030)}
@@ -273,7 +278,7 @@ def _discharge_responses():
         out.append(Response(_discharge_name(o), "g/s", round(0.02 * w, 3),
                             f"estimate: 2 % of the rate (mass collected over a timed interval, weighed to 0.01 g, "
                             f"timed to ~1 %, plus run-to-run scatter); Beverloo's {w:.1f} g/s at "
-                            f"rho_b = {rho_b:.0f} kg/m^3"))
+                            f"rho_b = {rho_b:.0f} kg/m^3", (0.0, math.inf)))
     return tuple(out)
 
 
@@ -299,11 +304,11 @@ def _build_tests() -> dict[str, LabTest]:
         LabTest("collision", "single",
                 f"Head-on collision of two particles without gravity (paper Eq. 6, the air track), one at "
                 f"{drop.COLLISION_SPEED_M_S:g} m/s onto one at rest: normal restitution (-).",
-                _responses([("restitution", "-", _restitution_sd("seed", "seed"))]), _collision, single,
-                {c: _responses([("restitution", "-", _restitution_sd(c, c))]) for c in single}),
+                _responses([("restitution", "-", _restitution_sd("seed", "seed"))], (0.0, 1.0)), _collision, single,
+                {c: _responses([("restitution", "-", _restitution_sd(c, c))], (0.0, 1.0)) for c in single}),
         LabTest("free_fall", "flight", "Time to fall 1.0 m from rest (s): sqrt(2 h / g) = 0.4515 s in vacuum; "
                 "air drag shows here.",
-                _responses([("time_1m_s", "s", FREE_FALL_SD)]), _free_fall, single),
+                _responses([("time_1m_s", "s", FREE_FALL_SD)], (0.0, math.inf)), _free_fall, single),
         LabTest("angle_of_repose", "bulk",
                 "Lifting-cylinder angle of repose (dem.rigs.lifting_cylinder) in three set-ups: the paper's "
                 "(20 mm cylinder lifted at 0.05 m/s), lifted at 0.01 m/s, and a 40 mm cylinder at 0.05 m/s with "
@@ -315,7 +320,7 @@ def _build_tests() -> dict[str, LabTest]:
                 "Poured bulk density (kg/m^3): seeds poured into a steel cup and settled; the seed mass inside a "
                 "central region (two diameters clear of the wall, floor and surface) over its volume "
                 "(dem.rigs.discharge.bulk_density).",
-                _responses([("density_kg_m3", "kg/m^3", DENSITY_SD)]), _bulk_density),
+                _responses([("density_kg_m3", "kg/m^3", DENSITY_SD)], (0.0, math.inf)), _bulk_density),
         LabTest("discharge", "bulk",
                 "Mass discharge rate (g/s) through circular orifices of 6 and 9 seed diameters in the flat bottom "
                 "of a steel container (a triangle-mesh annulus), the slope of the discharged mass over the steady "

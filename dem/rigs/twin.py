@@ -110,6 +110,10 @@ class BatterySimulator:
     def real_sd(self) -> dict[str, float]:
         return {k: r.real_sd for k, r in battery.battery_responses(self.tests, self.component)}
 
+    def bounds(self) -> dict[str, tuple[float, float]]:
+        """What each rig can read at all (an incline stops at 90 deg, a ratio lies in [0, 1])."""
+        return {k: r.bounds for k, r in battery.battery_responses(self.tests, self.component)}
+
     def __call__(self, point: dict) -> dict[str, float]:
         from dem.simulation import set_threads
 
