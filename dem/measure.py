@@ -18,9 +18,9 @@ the toe height is read so: a low mound's flat profile is its flank.
 A side is read only when its window holds at least `min_fit_bins` surface bins. A bin's height
 is a sphere top, uncertain by about +-1/2 diameter (uniform, sd d/sqrt(12)); through n bins one
 diameter apart that alone gives the slope a standard error of 1 / sqrt(n (n^2 - 1)): 0.41, 0.20,
-0.13 for n = 2, 3, 4 (22, 11, 7 degrees near a flat flank). The default of 4
-keeps that quantisation error under about 7 degrees: a layer two or three seeds thick has a toe
-a few bins out, whose two- or three-bin "flanks" read anything from -60 to +20 degrees.
+0.13 for n = 2, 3, 4 (22, 11, 7 degrees near a flat flank). The default of 4 keeps that
+quantisation error under about 7 degrees: a layer two or three seeds thick has a toe a few bins
+out, whose two- or three-bin "flanks" read anything from -60 to +20 degrees.
 """
 from __future__ import annotations
 
@@ -58,7 +58,8 @@ def measure_pile_angle(x: np.ndarray, radius: np.ndarray, axis_xy=(0.0, 0.0), pl
                        fit_lo: float = 0.2, fit_hi: float = 0.8, bin_m: float | None = None,
                        min_fit_bins: int = 4) -> PileAngle:
     """`bin_m`: the particle diameter that sets the bin width and toe height (default: the
-    mean sphere diameter; pass the particles' mean size for clumps)."""
+    mean sphere diameter; for clumps pass their mean volume-equivalent diameter, as
+    dem.rigs.lifting_cylinder does)."""
     if n_sides < 4:
         raise ValueError(f"read the pile on at least 4 sides (got {n_sides})")
     if not (0.0 <= fit_lo < fit_hi <= 1.0):
