@@ -165,3 +165,15 @@ def test_every_response_says_what_its_rig_can_read():
     assert bounds["rebound.ratio_200mm"] == (0.0, 1.0) and bounds["collision.restitution"] == (0.0, 1.0)
     assert bounds["angle_of_repose.paper_cone_deg"] == (0.0, 90.0)
     assert all(lo < hi for lo, hi in bounds.values())
+
+
+def test_battery_simulator_runs_on_its_own_thread_count_and_restores_the_callers(monkeypatch):
+    # twins run in worker processes through BatterySimulator.run: each must keep to one thread
+    import numba
+
+    from dem.rigs.twin import BatterySimulator
+    seen = []
+    monkeypatch.setattr(battery, "run_battery", lambda *a, **k: seen.append(numba.get_num_threads()) or {"x.y": 1.0})
+    before = numba.get_num_threads()
+    assert BatterySimulator(threads=1).run({}, {}, 0) == {"x.y": 1.0}
+    assert seen == [1] and numba.get_num_threads() == before

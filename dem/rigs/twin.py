@@ -115,15 +115,23 @@ class BatterySimulator:
         return {k: r.bounds for k, r in battery.battery_responses(self.tests, self.component)}
 
     def __call__(self, point: dict) -> dict[str, float]:
-        from dem.simulation import set_threads
-
-        set_threads(self.threads)
         effects = {point["effect"]: point["strength"]} if point.get("effect") else {}
         return self.run(point["theta"], effects, int(point["seed"]))
 
     def run(self, theta: dict, effects: dict, seed: int) -> dict[str, float]:
-        out = battery.run_battery(self.spec(theta, effects), self.tests, seed=seed, size=self.size,
-                                  component=self.component)
+        """One battery on `threads` numba threads (restored afterwards): runs side by side in
+        worker processes must not each start a thread per core, or every parallel region waits
+        for a descheduled thread (twins on two workers ran over 11 min each without finishing,
+        where a small battery takes about a minute on one thread)."""
+        from dem.simulation import set_threads
+
+        before = set_threads(None)
+        set_threads(self.threads)
+        try:
+            out = battery.run_battery(self.spec(theta, effects), self.tests, seed=seed, size=self.size,
+                                      component=self.component)
+        finally:
+            set_threads(before)
         return {k: float(v) for k, v in out.items()}
 
 
