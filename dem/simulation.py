@@ -48,6 +48,11 @@ class SimulationDiverged(RuntimeError):
         self.last_good_state = last_good_state
         self.last_good_step = last_good_step
 
+    def __reduce__(self):
+        # an exception is pickled as its class and args; this one needs all three to come back
+        # whole from a worker process (else the pool breaks and the message is lost)
+        return (type(self), (str(self), self.last_good_state, self.last_good_step))
+
 
 @dataclass
 class _Observer:

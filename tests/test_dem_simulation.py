@@ -38,6 +38,11 @@ def test_divergence_stops_the_run_and_keeps_the_last_good_state(longgu31):
     assert np.sqrt((kept.v**2).sum(axis=1)).max() <= 0.5
     assert sim.step_count == err.value.last_good_step  # rolled back, ready to save or inspect
     assert np.array_equal(by_id(sim.state, sim.state.x), by_id(kept, kept.x))
+    # it crosses from a worker process whole (a calibration's pool must report it, not break)
+    import pickle
+    back = pickle.loads(pickle.dumps(err.value))
+    assert str(back) == str(err.value) and back.last_good_step == err.value.last_good_step
+    assert np.array_equal(back.last_good_state.x, kept.x)
 
 
 def test_save_and_load_resume_the_same_trajectory(longgu31, tmp_path):
