@@ -8,6 +8,10 @@ scattered monolayer of run-away particles), and fit a straight generatrix h = a 
 squares through the bins whose centres lie in [fit_lo, fit_hi] x toe radius. The side's angle
 is atan(-b). The pile's angle is the mean over sides; the spread over sides is reported too.
 
+The cone cross-check atan(H / R_toe) is biased high (a known defect, kept so that published
+readings stay comparable): H is the apex above the plate but R_toe the radius of a toe point
+toe_height_diameters up, so a straight cone of angle t reads atan(tan t * H / (H - h_toe)).
+
 Where the fitted line still stands above half the side's height at the toe, the window lies on
 the flat top of a column or mesa (a cohesive material that keeps the cylinder's shape) and the
 flank is the cliff beyond it; that side's angle is read from the silhouette instead, the
