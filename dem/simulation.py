@@ -15,6 +15,7 @@ One step, always in this order:
 from __future__ import annotations
 
 import math
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
@@ -437,6 +438,17 @@ def set_threads(threads: int | None) -> int:
             raise ValueError(f"threads must lie in 1..{numba.config.NUMBA_NUM_THREADS}")
         numba.set_num_threads(int(threads))
     return numba.get_num_threads()
+
+
+@contextmanager
+def threads_for(threads: int | None):
+    """numba on `threads` threads inside the block (None: leave it), the caller's count after."""
+    before = set_threads(None)
+    set_threads(threads)
+    try:
+        yield
+    finally:
+        set_threads(before)
 
 
 def _check_locked(state: State) -> None:

@@ -1,10 +1,10 @@
-import time
 
 import numpy as np
 import pytest
 
+from app.gui.browser import wait_until
 from dem.materials import load_material_card
-from dem.simulation import set_threads
+from dem.simulation import threads_for
 
 
 @pytest.fixture(scope="session")
@@ -22,17 +22,10 @@ def by_id(state, array):
 def one_thread():
     """One numba thread for the test (a single particle gains nothing from threads, and a busy
     machine makes them wait on each other); the previous count restored after."""
-    before = set_threads(None)
-    set_threads(1)
-    yield
-    set_threads(before)
+    with threads_for(1):
+        yield
 
 
 def wait(predicate, timeout: float = 60.0, poll: float = 0.05) -> bool:
-    """Poll `predicate` until it holds or `timeout` seconds pass; its last value."""
-    end = time.perf_counter() + timeout
-    while time.perf_counter() < end:
-        if predicate():
-            return True
-        time.sleep(poll)
-    return predicate()
+    """app.gui.browser.wait_until with the tests' longer default timeout."""
+    return wait_until(predicate, timeout, poll)

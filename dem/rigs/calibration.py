@@ -37,7 +37,7 @@ from dem.materials import (ASSETS_DIR, PAIR_PARAMETERS, MaterialSet, _PAIR_BOUND
                            load_material_card, pair_key)
 from dem.measure import PileAngle, measure_pile_angle
 from dem.rigs.lifting_cylinder import LiftingCylinderGeometry, LiftingCylinderTest, Pour
-from dem.simulation import set_threads
+from dem.simulation import threads_for
 
 COMPONENTS = ("seed", "cluster", "stalk", "mixture")
 CONFIG_DIR = ASSETS_DIR / "calibration"
@@ -207,12 +207,8 @@ class PileSimulator:
         test = LiftingCylinderTest(materials, ContactModel(rolling=self.rolling), n_particles=int(self.n_particles),
                                    seed=int(seed), component="seed", radius_m=radius, radius_sd_m=self.radius_sd_m,
                                    geometry=self.geometry, dt_fraction=self.dt_fraction, pour=self._pour(seed))
-        before = set_threads(None)
-        set_threads(self.threads)
-        try:
+        with threads_for(self.threads):
             return test.run()
-        finally:
-            set_threads(before)
 
     def __call__(self, runs: pd.DataFrame) -> pd.DataFrame:
         """One row of responses per row of `runs` (factor columns in actual units and `seed`).

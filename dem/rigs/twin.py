@@ -123,15 +123,11 @@ class BatterySimulator:
         worker processes must not each start a thread per core, or every parallel region waits
         for a descheduled thread (twins on two workers ran over 11 min each without finishing,
         where a small battery takes about a minute on one thread)."""
-        from dem.simulation import set_threads
+        from dem.simulation import threads_for
 
-        before = set_threads(None)
-        set_threads(self.threads)
-        try:
+        with threads_for(self.threads):
             out = battery.run_battery(self.spec(theta, effects), self.tests, seed=seed, size=self.size,
                                       component=self.component)
-        finally:
-            set_threads(before)
         return {k: float(v) for k, v in out.items()}
 
 
