@@ -12,6 +12,24 @@ The cone cross-check atan(H / R_toe) is biased high (a known defect, kept so tha
 readings stay comparable): H is the apex above the plate but R_toe the radius of a toe point
 toe_height_diameters up, so a straight cone of angle t reads atan(tan t * H / (H - h_toe)).
 
+The chord reading atan((H - h_toe) / R_c) is the whole-pile reading without that bias: the
+slope of the line from the toe point (height h_toe, radius R_c) to the apex. R_c is the mean
+toe radius less half a bin: the surface crosses h_toe somewhere inside the last bin that reaches
+it, at its centre on average, while R_toe is that bin's outer edge. A uniform offset of the
+surface (sphere tops standing above or below the ideal cone) moves the apex and the toe point
+alike and leaves the chord unchanged. It needs no flank window, so it reads piles too low for
+the flank fit's bins, but not arbitrarily low ones: the apex is one sphere top, uncertain by
+about +-d/2 (sd d/sqrt(12)), which against a rise of n diameters is an error of 0.29/n in tan t,
+so the chord is reported only where H - h_toe >= `min_chord_diameters` diameters (default 2.5:
+a pile about 4.5 diameters high; at most 3 deg sd at 35 deg). On cones carved from a random
+packing (dem.synthetic_piles; `reposelab study-reader --packings 5 --heights 4 5 6 10 20`, mean
+of 5 packings) of 15/25/35 deg the chord read 14.9/24.5/36.2 deg at 5 d high (sd 0.7/1.1/2.6),
+14.7/24.0/35.3 at 6 d, 14.5/24.6/33.0 at 10 d and 14.8/24.6/34.5 at 20 d, where the flank fit
+read 13.3/21.5/28.1 at 6 d (its window sees the under-filled apex) and the cone 20.6/32.5/44.6.
+With the gate removed, 4 d high cones (a rise of about 2 d) read 17/35/41 deg by the chord.
+On a rounded mound the chord is the mean slope from toe to apex, shallower than the steepest
+part of the flank.
+
 Where the fitted line still stands above half the side's height at the toe, the window lies on
 the flat top of a column or mesa (a cohesive material that keeps the cylinder's shape) and the
 flank is the cliff beyond it; that side's angle is read from the silhouette instead, the
@@ -50,17 +68,18 @@ class PileAngle:
     angle_deg: float                    # mean over sides
     angles_by_side_deg: list[float]
     sd_deg: float
-    cone_angle_deg: float               # atan(H / mean toe radius), a cross-check
+    cone_angle_deg: float               # atan(H / mean toe radius), a cross-check (biased high)
     height_m: float
     toe_radius_m: float
     bin_m: float = float("nan")          # the particle diameter the bins and toe height were set by
+    chord_angle_deg: float = float("nan")  # atan((H - h_toe) / toe-point radius); nan on a pile too low
     sides: list[SideProfile] = field(repr=False, default_factory=list)
 
 
 def measure_pile_angle(x: np.ndarray, radius: np.ndarray, axis_xy=(0.0, 0.0), plate_z: float = 0.0,
                        n_sides: int = 8, bin_diameters: float = 1.0, toe_height_diameters: float = 2.0,
                        fit_lo: float = 0.2, fit_hi: float = 0.8, bin_m: float | None = None,
-                       min_fit_bins: int = 4) -> PileAngle:
+                       min_fit_bins: int = 4, min_chord_diameters: float = 2.5) -> PileAngle:
     """`bin_m`: the particle diameter that sets the bin width and toe height (default: the
     mean sphere diameter; for clumps pass their mean volume-equivalent diameter, as
     dem.rigs.lifting_cylinder does)."""
@@ -120,7 +139,9 @@ def measure_pile_angle(x: np.ndarray, radius: np.ndarray, axis_xy=(0.0, 0.0), pl
     mean = float(np.mean(finite)) if finite else float("nan")
     sd = float(np.std(finite, ddof=1)) if len(finite) > 1 else float("nan")
     cone = math.degrees(math.atan(height / toe_mean)) if toe_mean > 0 else float("nan")
-    return PileAngle(mean, angles, sd, cone, height, toe_mean, d, sides)
+    rise, run = height - toe_height_diameters * d, toe_mean - 0.5 * dr
+    chord = math.degrees(math.atan(rise / run)) if rise >= min_chord_diameters * d and run > 0 else float("nan")
+    return PileAngle(mean, angles, sd, cone, height, toe_mean, d, chord_angle_deg=chord, sides=sides)
 
 
 def _cliff_angle(r, radius, top, r_max, z_lo, z_hi, dz, min_levels) -> float:

@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from dem.measure import measure_pile_angle
+from dem.synthetic_piles import carved_cone
 
 R = 0.75e-3
 D = 2 * R
@@ -104,3 +105,24 @@ def test_a_standing_column_reads_as_a_wall_not_its_flat_top():
     pile = measure_pile_angle(x, np.full(len(x), R))
     assert all(a > 85.0 for a in pile.angles_by_side_deg)
     assert pile.cone_angle_deg > 70.0
+
+
+@pytest.mark.parametrize("angle", [15.0, 25.0, 35.0])
+def test_chord_reads_a_low_random_cone(angle):
+    # a pile 6 diameters high: the apex is one sphere top, uncertain by about +-D/2 (sd D/sqrt(12))
+    # against a rise of about 4 D, a 7% error in tan t, i.e. sd 0.07 sin(2t)/2 rad (0.5-1.9 deg over
+    # these angles); the mean of 3 packings (sd <= 1.1 deg) is held to 2.5 deg
+    chords, flanks = [], []
+    for seed in range(3):
+        x = carved_cone(angle, 6.0, seed)
+        pile = measure_pile_angle(x, np.full(len(x), R))
+        chords.append(pile.chord_angle_deg)
+        flanks.append(pile.angle_deg)
+    assert np.mean(chords) == pytest.approx(angle, abs=2.5)
+    if angle == 35.0:  # the flank window reads the under-filled apex: the bias the chord avoids
+        assert np.mean(flanks) < angle - 5.0
+
+
+def test_chord_declines_a_pile_four_diameters_high():
+    x = carved_cone(25.0, 4.0, 0)  # the chord read 31-41 deg on such piles of 25-35 deg cones
+    assert math.isnan(measure_pile_angle(x, np.full(len(x), R)).chord_angle_deg)

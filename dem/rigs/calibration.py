@@ -42,7 +42,7 @@ from dem.simulation import threads_for
 COMPONENTS = ("seed", "cluster", "stalk", "mixture")
 CONFIG_DIR = ASSETS_DIR / "calibration"
 PAPER_DIR = ASSETS_DIR / "paper"
-RESPONSES = ("angle_of_repose_deg", "angle_sd_deg", "cone_angle_deg", "sides_read", "pile_height_mm",
+RESPONSES = ("angle_of_repose_deg", "angle_sd_deg", "chord_angle_deg", "cone_angle_deg", "sides_read", "pile_height_mm",
              "toe_radius_mm", "sim_time_s", "wall_time_s")
 # Physical limits of the pair parameters for the ascent path and the surface region: the engine's
 # own validity bounds (dem.materials), so the path stops where the engine would refuse the value.
@@ -216,7 +216,9 @@ class PileSimulator:
         angle_of_repose_deg: the rig's reading (mean over the sides it could read). A pile that no
             side can read (no bin stands two diameters above the plate: a layer, not a heap) is
             recorded as 0 deg with sides_read = 0, so a calibration can go on; angle_sd_deg is 0
-            where fewer than two sides were read."""
+            where fewer than two sides were read.
+        chord_angle_deg: the toe-to-apex reading (dem.measure); 0 deg, likewise, on a pile under
+            about 4.5 diameters high, which it does not read."""
         if "seed" not in runs.columns:
             raise ValueError("the runs table needs a `seed` column (one random seed per pile)")
         names = {f.name for f in self.factors}
@@ -250,6 +252,7 @@ def pile_responses(pile: PileAngle) -> dict[str, float]:
     return {
         "angle_of_repose_deg": float(np.mean(angles)) if angles else 0.0,
         "angle_sd_deg": float(np.std(angles, ddof=1)) if len(angles) > 1 else 0.0,
+        "chord_angle_deg": _finite(pile.chord_angle_deg),
         "cone_angle_deg": _finite(pile.cone_angle_deg),
         "sides_read": float(len(angles)),
         "pile_height_mm": _finite(pile.height_m * 1e3),

@@ -73,6 +73,7 @@ class PileResult:
     angles_by_side_deg: list[float]
     angle_sd_deg: float
     cone_angle_deg: float
+    chord_angle_deg: float
     pile_height_m: float
     toe_radius_m: float
     n_particles: int
@@ -344,7 +345,7 @@ class LiftingCylinderTest:
         pile = measure_pile_angle(s.x[on_base], s.radius[on_base], bin_m=self.particle_diameter_m, n_sides=self.n_sides)
         return PileResult(
             angle_of_repose_deg=pile.angle_deg, angles_by_side_deg=pile.angles_by_side_deg, angle_sd_deg=pile.sd_deg,
-            cone_angle_deg=pile.cone_angle_deg, pile_height_m=pile.height_m, toe_radius_m=pile.toe_radius_m,
+            cone_angle_deg=pile.cone_angle_deg, chord_angle_deg=pile.chord_angle_deg, pile_height_m=pile.height_m, toe_radius_m=pile.toe_radius_m,
             n_particles=len(self.pour.keys), steps=sim.step_count, sim_time_s=sim.time, wall_time_s=wall, dt_s=sim.dt,
             phase_end_times_s=dict(self.phase_end_times), final_kinetic_energy_j=sim.kinetic_energy(),
             rolling_model=self.model.rolling, seed=self.seed, geometry=asdict(g), pile=pile,
