@@ -97,3 +97,34 @@ def test_a_calibration_stage_table_appears(lab, page):
     table.wait_for()
     assert table.locator("tr").count() == 13  # header + the 12 Plackett–Burman runs
     assert lab.pipeline.views["screening"].status == "done"
+
+
+def test_a_calibration_pile_is_drawn_from_its_snapshot(lab, page, tmp_path):
+    # a stage's run is shown from its snapshot: here a carved 25-degree cone stands in for the
+    # DEM pile a run would have saved under that run's seed
+    from dem.measure import measure_pile_angle
+    from dem.rigs.calibration import write_snapshot
+    from dem.synthetic_piles import carved_cone
+    if lab.pipeline is None or lab.pipeline.views["screening"].status != "done":
+        page.get_by_role("tab", name="Calibration").click()
+        page.get_by_role("button", name="Run next stage").click()
+        assert wait(lambda: lab.pipeline is not None and lab.pipeline.views["screening"].status == "done", 60)
+    lab.cal_stage.value = lab.cal_stage.options[0]
+    seed = int(lab.pipeline.views["screening"].tables[0][1]["seed"].iloc[0])
+    x = carved_cone(25.0, 6.0, 0, diameter_m=3e-3)
+    r = np.full(len(x), 1.5e-3)
+    write_snapshot(tmp_path, seed, {"B": 0.05}, x, r, measure_pile_angle(x, r))
+    lab.cal_pile_folder.value = str(tmp_path)
+    assert wait(lambda: lab.cal_pile.value == str(seed), 20)  # the stage's run is offered
+    page.get_by_role("tab", name="Pile").click()
+    page.wait_for_timeout(1000)
+    before = seed_pixels(page.screenshot())
+    page.get_by_role("tab", name="Calibration").click()
+    page.get_by_text("Piles of this stage").click()
+    page.get_by_role("button", name="Show pile in 3D").click()
+    assert wait(lambda: f"pile seed {seed}" in lab.cal_pile_text.content, 30)
+    page.wait_for_timeout(2500)
+    after = seed_pixels(page.screenshot())
+    assert after > before + 0.02, (before, after)
+    lab.rec_live.value = True
+    lab.cal_pile_folder.value = ""

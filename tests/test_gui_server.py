@@ -161,3 +161,22 @@ def test_calibration_on_dem_piles_gets_its_own_session_on_the_contacts_rolling_m
     lab.cal_sim.value = SIMULATORS[0]
     assert not isinstance(lab._pipeline().simulate, DemPiles)  # back to the screening fit, its own stages
     lab.contacts.set_rolling("edem")
+
+
+def test_a_calibration_pile_is_shown_from_its_snapshot(lab, tmp_path):
+    from dem.measure import measure_pile_angle
+    from dem.rigs.calibration import write_snapshot
+    from dem.synthetic_piles import carved_cone
+    x = carved_cone(25.0, 6.0, 1)
+    r = np.full(len(x), 0.75e-3)
+    write_snapshot(tmp_path, 11, {"B": 0.05}, x, r, measure_pile_angle(x, r))
+    lab.cal_pile_folder.value = str(tmp_path)
+    with pytest.raises(ValueError, match="does not exist"):
+        lab.show_calibration_pile(12)
+    lab.show_calibration_pile(11)
+    cylinder = lab.pile_scene.cylinder
+    assert lab.pile_scene.bodies.count == len(x) and (cylinder is None or not cylinder.visible)
+    assert lab.replay_mode and lab.view == "pile" and "pile seed 11" in lab.cal_pile_text.content
+    lab.rec_live.value = True  # back to live: the run's frames may draw again
+    assert not lab.replay_mode
+    lab.cal_pile_folder.value = ""

@@ -290,3 +290,20 @@ def test_dem_piles_simulate_real_piles_on_the_contacts_tab_card(tmp_path, one_th
     c.load_card_bytes("mine.toml", DEFAULT_MATERIAL_CARD.read_bytes())  # uploaded: no file to read it from
     with pytest.raises(ValueError, match="uploaded"):
         dem_piles(c)
+
+
+def test_a_stage_lists_the_piles_it_has_snapshots_of(tmp_path):
+    from app.gui.calibration import StageView, pile_summary, stage_pile_seeds
+    from dem.measure import measure_pile_angle
+    from dem.rigs.calibration import read_snapshot, write_snapshot
+    from dem.synthetic_piles import carved_cone
+    x = carved_cone(25.0, 6.0, 0)
+    r = np.full(len(x), 0.75e-3)
+    write_snapshot(tmp_path, 7, {"A": 0.5}, x, r, measure_pile_angle(x, r))
+    view = StageView("screening", "1", tables=[("Runs so far", pd.DataFrame({"A": [0.5, 0.6], "seed": [7, 8]}))])
+    assert stage_pile_seeds(view, tmp_path) == [7]  # seed 8 has no snapshot yet
+    assert stage_pile_seeds(view, tmp_path / "missing") == [] and stage_pile_seeds(None, tmp_path) == []
+    snap = read_snapshot(tmp_path / "pile_7.npz")
+    assert snap.seed == 7 and snap.values == {"A": 0.5} and len(snap.radii_m) == len(x)
+    assert snap.pile.chord_angle_deg == pytest.approx(25.0, abs=3.0)  # read again as it was written
+    assert "pile seed 7" in pile_summary(snap) and "chord" in pile_summary(snap)

@@ -255,6 +255,33 @@ def dem_piles(contacts, n_particles: int = CLASSROOM_SEEDS, snapshot_dir: str | 
                             snapshot_dir=None if snapshot_dir is None else str(snapshot_dir)))
 
 
+def stage_pile_seeds(view: StageView | None, folder: str | Path | None) -> list[int]:
+    """Random seeds of the piles of a stage's tables (their `seed` column) that have a snapshot
+    (`pile_<seed>.npz`) in `folder`, in the tables' order."""
+    if view is None or not folder or not Path(folder).is_dir():
+        return []
+    seen: list[int] = []
+    for _, table in view.tables:
+        if isinstance(table, pd.DataFrame) and "seed" in table.columns:
+            for seed in table["seed"].dropna():
+                seed = int(seed)
+                if seed not in seen and (Path(folder) / f"pile_{seed}.npz").is_file():
+                    seen.append(seed)
+    return seen
+
+
+def pile_summary(snapshot) -> str:
+    """One line on a calibration pile (a dem.rigs.calibration.PileSnapshot) as read now."""
+    p = snapshot.pile
+    sides = ", ".join("–" if not np.isfinite(a) else f"{a:.1f}" for a in p.angles_by_side_deg)
+    values = ", ".join(f"{k} {v:.4g}" for k, v in snapshot.values.items())
+    chord = "not read (pile too low)" if not np.isfinite(p.chord_angle_deg) else f"{p.chord_angle_deg:.2f}°"
+    flank = "not read" if not np.isfinite(p.angle_deg) else f"{p.angle_deg:.2f}°"
+    return (f"**pile seed {snapshot.seed}** ({values}): flank {flank} (sides {sides}) · chord {chord} · "
+            f"{p.height_m * 1e3:.1f} mm high ({p.height_m / p.bin_m:.1f} particle sizes), toe radius "
+            f"{p.toe_radius_m * 1e3:.1f} mm · {len(snapshot.radii_m)} spheres")
+
+
 @dataclass
 class PipelineSettings:
     target_deg: float = 27.34

@@ -131,8 +131,13 @@ class Generatrix:
 def generatrices(result: PileResult) -> list[Generatrix]:
     if result is None or result.pile is None:
         return []
+    return pile_generatrices(result.pile)
+
+
+def pile_generatrices(pile) -> list[Generatrix]:
+    """The fitted flank line of every side of a dem.measure.PileAngle."""
     return [Generatrix(s.azimuth_deg, s.toe_radius_m, s.fit_intercept_m, s.fit_slope, s.angle_deg)
-            for s in result.pile.sides]
+            for s in pile.sides]
 
 
 @dataclass

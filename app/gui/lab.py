@@ -13,6 +13,7 @@ Tabs: Particles, Contacts, Pile, Calibration, Teaching, Gap. The GUI only drives
 from __future__ import annotations
 
 import logging
+import tempfile
 import threading
 import time
 import traceback
@@ -25,9 +26,10 @@ import viser.uplot as uplot
 
 from app.gui import charts
 from app.gui.calibration import (CLASSROOM_SEEDS, STAGE_KEYS, STAGE_TITLES, PipelineSession, PipelineSettings,
-                                 StageView, dem_piles, paper_stages_for, paper_surrogate, stage_text)
+                                 StageView, dem_piles, paper_stages_for, paper_surrogate, pile_summary,
+                                 stage_pile_seeds, stage_text)
 from app.gui.contacts import PARAMETER_LABELS, PRESETS, SLIDER_SPAN, ContactsModel
-from app.gui.engine import PileRecording, PileRunner, PileSettings, generatrices
+from app.gui.engine import PileRecording, PileRunner, PileSettings, generatrices, pile_generatrices
 from app.gui.gap import GapSession, GapTab
 from dem.rigs.lifting_cylinder import Pour
 from app.gui.particles import COMPONENTS, MAX_MESH_BYTES, ParticlesModel
@@ -36,12 +38,14 @@ from app.gui.tables import markdown_table, pareto_html
 from app.gui.teaching import explanations
 from dem.contact import ROLLING_MODELS
 from dem.materials import DEFAULT_MATERIAL_CARD, PAIR_PARAMETERS
+from dem.rigs.calibration import read_snapshot
 from shapes import CLUSTER_KINDS
 
 log = logging.getLogger("reposelab.gui")
 VIEWS = ("pile", "particle template", "response surface")
 POURS = ("seed spheres", "mixture (Particles tab)")
 SOURCES = ("paper (reproduced)", "pipeline (simulate)")
+NO_PILE = "–"
 SIMULATORS = ("paper's screening fit (instant)", f"DEM piles, {CLASSROOM_SEEDS} seeds (~3.5 s each)")
 SHORT = {"static_friction": "μs", "rolling_friction": "μr", "restitution": "e"}
 VIEW_SIZE_M = 0.03  # the template and the surface are scaled to about the pile's size
@@ -67,6 +71,7 @@ class ReposeLab:
         self._simulate = simulate
         self.pipeline: PipelineSession | None = None
         self._pipeline_dem = False
+        self._session_pile_dir: Path | None = None
         self.messages: list[tuple[str, str, str]] = []   # (kind, title, body): what was notified
         self.last_download: tuple[str, bytes] | None = None
         self.frame_hz = float(frame_hz)
@@ -164,13 +169,7 @@ class ReposeLab:
         if view not in VIEWS:
             raise ValueError(f"view {view!r}: choose one of {VIEWS}")
         if view != self.view:  # frame the new view in every connected browser
-            position, look_at = CAMERAS[view]
-            for client in self.server.get_clients().values():
-                try:
-                    with client.atomic():
-                        client.camera.position, client.camera.look_at = position, look_at
-                except Exception:  # a client that just left
-                    pass
+            self._frame_camera(*CAMERAS[view])
         self.view = view
         self.pile_scene.set_visible(view == "pile")
         self.template_node.visible = view == "particle template"
@@ -596,6 +595,15 @@ class ReposeLab:
             self.cal_contour = g.add_image(np.full((8, 8, 3), 255, dtype=np.uint8), label="contour (red: target)")
             self.cal_show3d = g.add_button("Show surface in 3D", icon=viser.Icon.CUBE)
             self.cal_show3d.on_click(self._guard("show the surface", lambda e: self._show_surface_3d()))
+        with g.add_folder("Piles of this stage", expand_by_default=False):
+            self.cal_pile_folder = g.add_text("Snapshots folder", "",
+                                              hint="empty: this session's DEM piles; or a calibration's "
+                                                   "<out>/piles folder (reposelab calibrate --out)")
+            self.cal_pile_folder.on_update(lambda e: self._cal_dirty.set())
+            self.cal_pile = g.add_dropdown("Pile (run seed)", (NO_PILE,), initial_value=NO_PILE)
+            self.cal_pile_show = g.add_button("Show pile in 3D", icon=viser.Icon.CUBE)
+            self.cal_pile_show.on_click(self._guard("show the pile", self._on_show_cal_pile))
+            self.cal_pile_text = g.add_markdown("")
         self.cal_text = g.add_markdown("_loading the paper's tables…_")
         self._cal_surface = None
         self._cal_view: StageView | None = None
@@ -603,12 +611,12 @@ class ReposeLab:
     def _pipeline(self) -> PipelineSession:
         dem = self.cal_sim.value == SIMULATORS[1]
         if self.pipeline is None or self._pipeline_dem != dem:  # another simulator: its own stages
-            simulate = dem_piles(self.contacts) if dem else (
+            simulate = dem_piles(self.contacts, snapshot_dir=self.session_pile_dir) if dem else (
                 self._simulate if self._simulate is not None else paper_surrogate(self.paper.report))
             self.pipeline = PipelineSession(simulate, on_change=self._cal_dirty.set)
             self._pipeline_dem = dem
         elif dem and not self.pipeline.running:  # the Contacts tab as it is when a stage starts
-            self.pipeline.simulate = dem_piles(self.contacts)
+            self.pipeline.simulate = dem_piles(self.contacts, snapshot_dir=self.session_pile_dir)
         s = self.pipeline.settings
         s.target_deg, s.alpha = float(self.cal_target.value), float(self.cal_alpha.value)
         s.n_steps, s.replicates, s.seed = int(self.cal_steps.value), int(self.cal_reps.value), int(self.cal_seed.value)
@@ -659,6 +667,60 @@ class ReposeLab:
         self.notify("Run store loaded", f"{len(names)} stage tables from {path}", event.client, kind="info")
         self._cal_dirty.set()
 
+    @property
+    def session_pile_dir(self) -> Path:
+        """Where this session's DEM piles are saved (pile_<seed>.npz), made on first use."""
+        if self._session_pile_dir is None:
+            self._session_pile_dir = Path(tempfile.mkdtemp(prefix="reposelab-piles-"))
+        return self._session_pile_dir
+
+    def pile_folder(self) -> Path | None:
+        typed = self.cal_pile_folder.value.strip()
+        if typed:
+            return Path(typed)
+        return self._session_pile_dir
+
+    def _refresh_pile_choices(self, view: StageView) -> None:
+        seeds = stage_pile_seeds(view, self.pile_folder())
+        options = tuple(str(s) for s in seeds) or (NO_PILE,)
+        if tuple(self.cal_pile.options) != options:
+            keep = self.cal_pile.value if self.cal_pile.value in options else options[0]
+            self.cal_pile.options = options
+            self.cal_pile.value = keep
+
+    def _on_show_cal_pile(self, event) -> None:
+        self.show_calibration_pile(self.cal_pile.value)
+
+    def show_calibration_pile(self, seed: str | int) -> None:
+        folder = self.pile_folder()
+        if str(seed) == NO_PILE or folder is None:
+            raise ValueError("no pile to show: run a stage with 'DEM piles', or type a calibration's "
+                             "<out>/piles folder in 'Snapshots folder'")
+        path = folder / f"pile_{int(seed)}.npz"
+        if not path.is_file():
+            raise ValueError(f"{path} does not exist: pick a pile of the selected stage")
+        snap = read_snapshot(path)
+        if self.runner.busy:
+            self.runner.pause()
+        self.replay_mode = True  # the live run's frames stay off the scene until 'Back to live'
+        self.rec_live.disabled = False
+        with self.server.atomic():
+            self.pile_scene.show_spheres(snap.positions_m, snap.radii_m)
+            # no 'paper measured' beside it: a calibration pile may be of another component than the card's seed
+            self.pile_scene.show_generatrices(pile_generatrices(snap.pile), snap.pile.angle_deg, None)
+        self.cal_pile_text.content = pile_summary(snap)
+        self.set_view("pile")
+        extent = max(float(snap.pile.toe_radius_m), float(snap.pile.height_m), 1e-3)
+        self._frame_camera((2.0 * extent, -3.0 * extent, 1.6 * extent), (0.0, 0.0, 0.2 * extent))
+
+    def _frame_camera(self, position, look_at) -> None:
+        for client in self.server.get_clients().values():
+            try:
+                with client.atomic():
+                    client.camera.position, client.camera.look_at = position, look_at
+            except Exception:  # a client that just left
+                pass
+
     def current_stage_view(self) -> StageView | None:
         stage = self._selected_stage()
         if self.cal_source.value == SOURCES[0]:
@@ -679,6 +741,7 @@ class ReposeLab:
         done, total = view.progress
         self.cal_progress.visible = view.status == "running"
         self.cal_progress.value = 100.0 * done / total if total else 0.0
+        self._refresh_pile_choices(view)
         self._render_pareto(self.cal_pareto, view)
         self._render_surface(view, self.cal_surface_folder, self.cal_x, self.cal_y, self.cal_third, self.cal_contour)
 

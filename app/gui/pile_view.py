@@ -129,12 +129,22 @@ class PileScene:
         """Place everything as in `frame` (call inside server.atomic())."""
         self._ensure_cylinder(frame.cylinder_radius_m, frame.cylinder_length_m)
         self.cylinder.position = tuple(float(c) for c in frame.cylinder_base_m)
+        if not self.cylinder.visible:  # hidden while a calibration pile was shown
+            self.cylinder.visible = True
         colours = None
         if frame.material is not None and self.material_names and np.any(frame.material != frame.material[0]):
             table = np.array([MATERIAL_COLOURS.get(n, SEED_COLOUR) for n in self.material_names], dtype=np.uint8)
             colours = table[frame.material]
         self.bodies.show(frame.positions_m, frame.radii_m, frame.orientations_wxyz, colours)
         self.shown_seq = frame.seq
+
+    def show_spheres(self, positions_m: np.ndarray, radii_m: np.ndarray) -> None:
+        """A finished pile as its spheres (a clump's component spheres each), without the rig's
+        cylinder (call inside server.atomic())."""
+        if self.cylinder is not None:
+            self.cylinder.visible = False
+        self.bodies.show(np.asarray(positions_m, np.float32), np.asarray(radii_m, np.float32))
+        self.shown_seq = -1  # the live run's next frame replaces it
 
     def show_generatrices(self, sides: list[Generatrix], angle_deg: float, measured_deg: float | None) -> None:
         self.clear_generatrices()

@@ -37,7 +37,7 @@ from dem.materials import (ASSETS_DIR, PAIR_PARAMETERS, MaterialSet, _PAIR_BOUND
                            load_material_card, pair_key)
 from dem.measure import PileAngle, measure_pile_angle
 from dem.rigs.lifting_cylinder import LiftingCylinderGeometry, LiftingCylinderTest, Pour
-from dem.simulation import threads_for
+from dem.simulation import SimulationDiverged, threads_for
 
 COMPONENTS = ("seed", "cluster", "stalk", "mixture")
 CONFIG_DIR = ASSETS_DIR / "calibration"
@@ -230,19 +230,17 @@ class PileSimulator:
             values = {c: float(row[c]) for c in runs.columns if c != "seed"}
             seed = int(row["seed"])
             start = time.perf_counter()
-            result = self.pile(values, seed)
+            try:
+                result = self.pile(values, seed)
+            except SimulationDiverged as e:  # name the pile, so it can be rerun alone
+                raise SimulationDiverged(f"{self.component} pile with {json.dumps(values)}, seed {seed}: {e}",
+                                         e.last_good_state, e.last_good_step) from e
             out.append(pile_responses(result.pile) | {
                 "sim_time_s": float(result.sim_time_s),
                 "wall_time_s": float(time.perf_counter() - start),
             })
             if self.snapshot_dir:
-                folder = Path(self.snapshot_dir)
-                folder.mkdir(parents=True, exist_ok=True)
-                np.savez_compressed(folder / f"pile_{seed}.npz", positions_m=result.positions_m, radii_m=result.radii_m,
-                                    angle_deg=out[-1]["angle_of_repose_deg"],
-                                    angles_by_side_deg=np.array(result.angles_by_side_deg, float),
-                                    toe_radius_m=result.toe_radius_m, values=json.dumps(values),
-                                    bin_m=result.pile.bin_m, n_sides=len(result.angles_by_side_deg))
+                write_snapshot(self.snapshot_dir, seed, values, result.positions_m, result.radii_m, result.pile)
         return pd.DataFrame(out, index=runs.index)
 
 
@@ -260,11 +258,33 @@ def pile_responses(pile: PileAngle) -> dict[str, float]:
     }
 
 
-def reread_snapshot(path) -> tuple[int, dict[str, float]]:
-    """(random seed, responses) of a saved pile (`pile_<seed>.npz`) read again with the current
-    `dem.measure` reader, so a better reader can be applied to piles already simulated. Snapshots
-    written before they recorded the reader's bin width were all of seeds, read with the mean
-    sphere diameter on 8 sides: those defaults are assumed for them."""
+@dataclass
+class PileSnapshot:
+    """A pile a calibration saved (`pile_<seed>.npz`), read again with the current reader."""
+    seed: int
+    values: dict            # the factor values it ran with
+    positions_m: np.ndarray  # sphere centres (component spheres of clumps), the base's spill removed
+    radii_m: np.ndarray
+    pile: PileAngle
+
+
+def write_snapshot(folder, seed: int, values: Mapping[str, float], positions_m: np.ndarray, radii_m: np.ndarray,
+                   pile: PileAngle) -> Path:
+    """Save a pile as `folder/pile_<seed>.npz`: every sphere, the factor values, and what the
+    reader needs to read it again the same way (bin width, number of sides)."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / f"pile_{int(seed)}.npz"
+    np.savez_compressed(path, positions_m=positions_m, radii_m=radii_m, angle_deg=pile.angle_deg,
+                        angles_by_side_deg=np.array(pile.angles_by_side_deg, float), toe_radius_m=pile.toe_radius_m,
+                        values=json.dumps(dict(values)), bin_m=pile.bin_m, n_sides=len(pile.angles_by_side_deg))
+    return path
+
+
+def read_snapshot(path) -> PileSnapshot:
+    """Load a saved pile and read it with the current `dem.measure` reader. Snapshots written
+    before they recorded the reader's bin width were all of seeds, read with the mean sphere
+    diameter on 8 sides: those defaults are assumed for them."""
     path = Path(path)
     try:
         seed = int(path.stem.split("_", 1)[1])
@@ -272,10 +292,19 @@ def reread_snapshot(path) -> tuple[int, dict[str, float]]:
             x, r = d["positions_m"], d["radii_m"]
             bin_m = float(d["bin_m"]) if "bin_m" in d else None
             n_sides = int(d["n_sides"]) if "n_sides" in d else 8
+            values = json.loads(str(d["values"])) if "values" in d else {}
     except (OSError, KeyError, IndexError, ValueError) as e:
         raise ValueError(f"{path}: not a pile snapshot written by a calibration (pile_<seed>.npz): {e}") from e
     on_base = x[:, 2] > -r
-    return seed, pile_responses(measure_pile_angle(x[on_base], r[on_base], bin_m=bin_m, n_sides=n_sides))
+    x, r = x[on_base], r[on_base]
+    return PileSnapshot(seed, values, x, r, measure_pile_angle(x, r, bin_m=bin_m, n_sides=n_sides))
+
+
+def reread_snapshot(path) -> tuple[int, dict[str, float]]:
+    """(random seed, responses) of a saved pile read again with the current reader, so a better
+    reader can be applied to piles already simulated."""
+    snap = read_snapshot(path)
+    return snap.seed, pile_responses(snap.pile)
 
 
 def _finite(v: float) -> float:
