@@ -8,6 +8,7 @@ limiter). Spheres of one body never touch each other.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, fields
 
 import numpy as np
@@ -59,6 +60,35 @@ def random_quaternions(n: int, rng: np.random.Generator) -> np.ndarray:
     a, b = np.sqrt(1 - u1), np.sqrt(u1)
     return np.column_stack([a * np.sin(2 * np.pi * u2), a * np.cos(2 * np.pi * u2),
                             b * np.sin(2 * np.pi * u3), b * np.cos(2 * np.pi * u3)])
+
+
+def lying_quaternions(long_axes_body: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """Orientations (wxyz, body to world) that lay each body's long axis (unit vectors in its
+    body frame) horizontal at a uniformly random azimuth, with a uniformly random roll about it:
+    how elongated particles are laid in a pour before they fall."""
+    u = np.asarray(long_axes_body, dtype=np.float64).reshape(-1, 3)
+    u = u / np.linalg.norm(u, axis=1, keepdims=True)
+    n = len(u)
+    phi, roll = 2 * np.pi * rng.random(n), 2 * np.pi * rng.random(n)
+    w = np.column_stack([np.cos(phi), np.sin(phi), np.zeros(n)])
+    out = np.empty((n, 4))
+    for i in range(n):
+        c = float(u[i] @ w[i])
+        if c < -1.0 + 1e-12:  # opposite: half a turn about any axis perpendicular to u
+            perp = np.cross(u[i], [0.0, 0.0, 1.0] if abs(u[i, 2]) < 0.9 else [1.0, 0.0, 0.0])
+            align = np.r_[0.0, perp / np.linalg.norm(perp)]
+        else:
+            align = np.r_[1.0 + c, np.cross(u[i], w[i])]
+            align /= np.linalg.norm(align)
+        spin = np.r_[math.cos(0.5 * roll[i]), math.sin(0.5 * roll[i]) * w[i]]
+        out[i] = _quaternion_product(spin, align)
+    return out
+
+
+def _quaternion_product(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton product a b (wxyz): the rotation b, then a."""
+    aw, av, bw, bv = a[0], a[1:], b[0], b[1:]
+    return np.r_[aw * bw - av @ bv, aw * bv + bw * av + np.cross(av, bv)]
 
 
 def clump_state(templates, template_index, positions_m, orientations, material, velocities=None,

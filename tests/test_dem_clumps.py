@@ -107,3 +107,35 @@ def test_edem_rolling_friction_holds_a_clump_until_atan_mu_r():
     out = battery.run_battery(ModelSpec(materials), ["incline_steel"], component="stalk")
     mu_r = materials.pair("stalk", "steel").rolling_friction
     assert out["incline_steel.rolling_angle_deg"] == pytest.approx(math.degrees(math.atan(mu_r)), abs=0.3)
+
+
+def test_lying_orientations_lay_the_long_axis_horizontal():
+    from dem.clumps import lying_quaternions
+    rng = np.random.default_rng(0)
+    axes = np.vstack([[0, 0, 1.0], [0, 0, -1.0], [1.0, 0, 0], rng.normal(size=(50, 3))])
+    q = lying_quaternions(axes, rng)
+    assert np.allclose(np.linalg.norm(q, axis=1), 1.0, atol=1e-12)
+    world = np.array([rotate(*qi, *(a / np.linalg.norm(a))) for qi, a in zip(q, axes)])
+    assert np.allclose(world[:, 2], 0.0, atol=1e-12) and np.allclose(np.linalg.norm(world, axis=1), 1.0)
+    azimuth = np.arctan2(world[3:, 1], world[3:, 0])
+    assert np.ptp(azimuth) > 5.0  # spread round the circle, not one direction
+
+
+def test_stalks_laid_flat_start_apart_inside_the_cylinder_in_thin_layers(longgu31):
+    # layers one stalk thickness apart instead of one stalk length: the same 120 stalks fit a
+    # fill region less than half as tall, every sphere clear of every other stalk's
+    from scipy.spatial import cKDTree
+    from dem.rigs.lifting_cylinder import LiftingCylinderGeometry, LiftingCylinderTest, Pour
+    stalk = stalk_template(0.015, 0.003)
+    pour = Pour(np.array(["stalk/15"] * 120), np.ones(120), {"stalk/15": stalk}, {"stalk/15": "stalk"})
+    tops = {}
+    for flat in (False, True):
+        g = LiftingCylinderGeometry(cylinder_inner_diameter_m=0.06, cylinder_height_m=0.5, fill_top_m=0.49, lay_flat=flat)
+        s = LiftingCylinderTest(longgu31, pour=pour, geometry=g, seed=3).sim.state
+        pairs = np.array(sorted(cKDTree(s.x).query_pairs(2 * float(s.radius.max()))))
+        other = pairs[s.body[pairs[:, 0]] != s.body[pairs[:, 1]]]
+        gap = np.linalg.norm(s.x[other[:, 0]] - s.x[other[:, 1]], axis=1) - s.radius[other].sum(axis=1)
+        assert len(other) == 0 or gap.min() > 0.0
+        assert np.all(np.hypot(s.x[:, 0], s.x[:, 1]) + s.radius < 0.03)
+        tops[flat] = float((s.x[:, 2] + s.radius).max())
+    assert tops[True] < 0.5 * tops[False]

@@ -19,7 +19,7 @@ from typing import Callable
 
 import numpy as np
 
-from dem.clumps import merge_states, random_quaternions, clump_state
+from dem.clumps import clump_state, lying_quaternions, merge_states, random_quaternions
 from dem.contact import ContactModel
 from dem.materials import MaterialSet
 from dem.measure import PileAngle, measure_pile_angle
@@ -51,6 +51,7 @@ class LiftingCylinderGeometry:
     rest_max_s: float = 0.50
     settle_ke_ratio: float = 1e-4
     base_diameter_m: float = 0.0            # 0: an infinite plate; > 0: a fixed-base disc of this diameter
+    lay_flat: bool = False                  # insert clumps lying (long axis horizontal), in layers one thickness apart
 
     def validate(self) -> None:
         for name, value in asdict(self).items():
@@ -105,8 +106,11 @@ def _finite_or_none(obj):
     return obj
 
 
-def _cylinder_lattice(cell: float, inner_radius_m: float, extent: float, z0: float, n_cells: int, z_top: float):
-    """Lattice sites whose contents (reaching `extent` from the site) stay inside the cylinder."""
+def _cylinder_lattice(cell: float, inner_radius_m: float, extent: float, z0: float, n_cells: int, z_top: float,
+                      layer: float | None = None):
+    """Lattice sites whose contents (reaching `extent` from the site) stay inside the cylinder;
+    layers `layer` apart (default: `cell`)."""
+    dz = cell if layer is None else layer
     reach = inner_radius_m - extent - 1e-6
     if reach < 0:
         raise ValueError(f"particles of size {cell * 1e3:.2f} mm do not fit in a cylinder of radius "
@@ -118,21 +122,32 @@ def _cylinder_lattice(cell: float, inner_radius_m: float, extent: float, z0: flo
     if len(layer) == 0:
         raise ValueError("the cylinder is too narrow for one lattice cell: use a wider cylinder")
     n_layers = int(math.ceil(n_cells / len(layer)))
-    if z0 + n_layers * cell > z_top:
-        raise ValueError(f"the particles need {n_layers} lattice layers ({n_layers * cell * 1e3:.0f} mm) above "
+    if z0 + n_layers * dz > z_top:
+        raise ValueError(f"the particles need {n_layers} lattice layers ({n_layers * dz * 1e3:.0f} mm) above "
                          f"{z0 * 1e3:.0f} mm but the fill region ends at {z_top * 1e3:.0f} mm: use fewer particles "
                          "or a taller cylinder / fill top")
-    return np.vstack([np.column_stack([layer, np.full(len(layer), z0 + (i + 0.5) * cell)]) for i in range(n_layers)])
+    return np.vstack([np.column_stack([layer, np.full(len(layer), z0 + (i + 0.5) * dz)]) for i in range(n_layers)])
 
 
 def pack_cylinder(bounding_radii_m: np.ndarray, inner_radius_m: float, z_bottom_m: float, z_top_m: float,
-                  rng: np.random.Generator) -> np.ndarray:
+                  rng: np.random.Generator, half_thickness_m: np.ndarray | None = None) -> np.ndarray:
     """Non-overlapping centres for particles of the given bounding radii inside a cylinder.
 
     Cubic lattice cells of 2.1 x the largest bounding radius, filled from the bottom in random
     order: a large particle (bounding radius > half the largest) takes a cell; small ones share
-    cells on a sub-lattice. A small jitter keeps every gap open."""
+    cells on a sub-lattice. A small jitter keeps every gap open.
+    half_thickness_m: particles that will be laid flat (long axis horizontal, any azimuth: they
+    reach their bounding radius across and their half-thickness up and down): cells as wide as
+    before but layers only 2.1 x the largest half-thickness apart, one particle a cell."""
     r = np.asarray(bounding_radii_m, dtype=np.float64)
+    if half_thickness_m is not None:
+        h = np.asarray(half_thickness_m, dtype=np.float64)
+        cell = 2.1 * float(r.max())
+        sites = _cylinder_lattice(cell, inner_radius_m, 1.02 * float(r.max()), z_bottom_m, len(r), z_top_m,
+                                  layer=2.1 * float(h.max()))
+        order = np.lexsort((rng.random(len(sites)), sites[:, 2]))[:len(r)]
+        centres = sites[order][rng.permutation(len(r))]
+        return centres + rng.uniform(-1, 1, centres.shape) * (0.02 * h)[:, None]
     r_max = float(r.max())
     cell = 2.1 * r_max
     big = r > 0.5 * r_max
@@ -204,6 +219,20 @@ class Pour:
         d = {k: (6.0 * volume(t) / math.pi) ** (1.0 / 3.0) for k, t in self.templates.items()}
         return np.array([d[k] for k in self.keys]) * self.scales
 
+    def long_axes(self) -> tuple[np.ndarray, np.ndarray]:
+        """Per particle, the body-frame long axis of its template (the direction its sphere
+        centres spread most; x for one sphere) and its half-thickness across that axis (the
+        farthest sphere surface from the axis line), scaled."""
+        axes, half = {}, {}
+        for k, t in self.templates.items():
+            c, rad = np.asarray(t.centres_m, dtype=np.float64).reshape(-1, 3), np.asarray(t.radii_m, dtype=np.float64)
+            u = np.array([1.0, 0.0, 0.0])
+            if len(c) > 1 and np.ptp(c, axis=0).max() > 0:
+                u = np.linalg.eigh(np.cov((c - c.mean(axis=0)).T))[1][:, -1]
+            across = c - np.outer(c @ u, u)
+            axes[k], half[k] = u, float(np.max(np.linalg.norm(across, axis=1) + rad))
+        return np.array([axes[k] for k in self.keys]), np.array([half[k] for k in self.keys]) * self.scales
+
     def bounding_radii(self) -> np.ndarray:
         reach = {k: float(np.max(np.linalg.norm(t.centres_m, axis=1) + t.radii_m)) for k, t in self.templates.items()}
         return np.array([reach[k] for k in self.keys]) * self.scales
@@ -221,8 +250,10 @@ def _scaled(t, s: float):
                                  principal_moments_kg_m2=np.asarray(t.principal_moments_kg_m2) * s**5)
 
 
-def build_particles(pour: Pour, materials: MaterialSet, centres: np.ndarray, rng: np.random.Generator):
-    """Sphere State (free spheres first, then clump spheres) and the clumps' Bodies."""
+def build_particles(pour: Pour, materials: MaterialSet, centres: np.ndarray, rng: np.random.Generator,
+                    lay_flat: bool = False):
+    """Sphere State (free spheres first, then clump spheres) and the clumps' Bodies; clumps at
+    random orientations, or lying (long axis horizontal) with `lay_flat`."""
     single = np.array([len(pour.templates[k].radii_m) == 1 and not np.any(pour.templates[k].centres_m) for k in pour.keys])
     free_rows, clump_rows = np.flatnonzero(single), np.flatnonzero(~single)
     radius = np.array([pour.templates[pour.keys[i]].radii_m[0] * pour.scales[i] for i in free_rows])
@@ -238,8 +269,8 @@ def build_particles(pour: Pour, materials: MaterialSet, centres: np.ndarray, rng
     cmat = np.array([materials.index(pour.materials[pour.keys[i]]) for i in clump_rows], dtype=np.int64)
     vc = np.zeros((len(clump_rows), 3))
     vc[:, 2] = -rng.uniform(0.0, 0.1, len(clump_rows))
-    clumped, bodies = clump_state(scaled, np.arange(len(scaled)), centres[clump_rows],
-                                  random_quaternions(len(scaled), rng), cmat, velocities=vc)
+    q = lying_quaternions(pour.long_axes()[0][clump_rows], rng) if lay_flat else random_quaternions(len(scaled), rng)
+    clumped, bodies = clump_state(scaled, np.arange(len(scaled)), centres[clump_rows], q, cmat, velocities=vc)
     state = clumped if free is None else merge_states(free, clumped)
     return state, bodies
 
@@ -284,8 +315,10 @@ class LiftingCylinderTest:
         r_cyl = 0.5 * geometry.cylinder_inner_diameter_m
         bounding = pour.bounding_radii()
         self.particle_diameter_m = float(np.mean(pour.equivalent_diameters()))
-        centres = pack_cylinder(bounding, r_cyl, geometry.fill_bottom_m, geometry.fill_top_m, rng)
-        state, bodies = build_particles(pour, materials, centres, rng)
+        lay_flat = bool(geometry.lay_flat)
+        centres = pack_cylinder(bounding, r_cyl, geometry.fill_bottom_m, geometry.fill_top_m, rng,
+                                half_thickness_m=pour.long_axes()[1] if lay_flat else None)
+        state, bodies = build_particles(pour, materials, centres, rng, lay_flat=lay_flat)
         self.cylinder = Cylinder(base=np.array([0.0, 0.0, geometry.cylinder_gap_m]), axis=np.array([0.0, 0.0, 1.0]),
                                  radius=r_cyl, length=geometry.cylinder_height_m, material=wall_material)
         if geometry.base_diameter_m > 0:
