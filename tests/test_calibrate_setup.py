@@ -82,6 +82,10 @@ def test_pile_simulator_pickles_and_its_fingerprint_tracks_the_rig():
     from dataclasses import replace
     assert replace(sim, n_particles=1000).fingerprint() != sim.fingerprint()
     assert replace(sim, threads=2).fingerprint() == sim.fingerprint()  # threads do not change a pile
+    # a geometry field added later counts only away from the value the stored piles had
+    from dem.rigs.calibration import _fingerprinted_geometry
+    assert "lay_flat" not in _fingerprinted_geometry(sim.geometry)
+    assert replace(sim, geometry=replace(sim.geometry, lay_flat=True)).fingerprint() != sim.fingerprint()
     with pytest.raises(ValueError, match="not factors"):
         sim(pd.DataFrame({"Z": [0.1], "seed": [1]}))
     with pytest.raises(ValueError, match="component"):

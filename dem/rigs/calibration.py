@@ -172,7 +172,7 @@ class PileSimulator:
             "factors": [asdict(f) for f in self.factors],
             "card_path": str(card), "card_sha256": hashlib.sha256(card.read_bytes()).hexdigest(),
             "contact_set": self.contact_set, "fixed": [list(x) for x in self.fixed],
-            "geometry": asdict(self.geometry), "rolling": self.rolling, "dt_fraction": self.dt_fraction,
+            "geometry": _fingerprinted_geometry(self.geometry), "rolling": self.rolling, "dt_fraction": self.dt_fraction,
             "radius_sd_m": self.radius_sd_m, "mixture": mixture,
         }
 
@@ -256,6 +256,16 @@ def pile_responses(pile: PileAngle) -> dict[str, float]:
         "pile_height_mm": _finite(pile.height_m * 1e3),
         "toe_radius_mm": _finite(pile.toe_radius_m * 1e3),
     }
+
+
+# Geometry fields added after run stores were written, with the value that gives the piles the
+# stores hold: left out of a fingerprint at that value, so those stores stay valid.
+_GEOMETRY_ADDED = {"lay_flat": False}
+
+
+def _fingerprinted_geometry(geometry: LiftingCylinderGeometry) -> dict:
+    g = asdict(geometry)
+    return {k: v for k, v in g.items() if not (k in _GEOMETRY_ADDED and v == _GEOMETRY_ADDED[k])}
 
 
 @dataclass
