@@ -218,3 +218,32 @@ def test_reread_applies_the_current_reader_to_stored_piles_from_their_snapshots(
         from dem.rigs.calibration import reread_snapshot
         (tmp_path / "pile_x.npz").write_bytes(b"not a zip")
         reread_snapshot(tmp_path / "pile_x.npz")
+
+
+def test_a_diverging_pile_is_rerun_once_at_half_the_timestep_and_says_so(monkeypatch):
+    import types
+    from dem.measure import measure_pile_angle
+    from dem.rigs.calibration import PileSimulator
+    from dem.simulation import SimulationDiverged
+    from dem.synthetic_piles import carved_cone
+    x = carved_cone(25.0, 6.0, 0)
+    pile = measure_pile_angle(x, np.full(len(x), 0.75e-3))
+    calls = []
+
+    def fake_pile(self, values, seed, dt_fraction=None):  # diverges at the configured timestep only
+        calls.append(dt_fraction)
+        if dt_fraction is None or dt_fraction >= self.dt_fraction:
+            raise SimulationDiverged("a particle reached 1e3 m/s", None, 10)
+        return types.SimpleNamespace(pile=pile, sim_time_s=1.0, positions_m=x, radii_m=None)
+
+    sim = load_calibration_config("seed").simulator
+    monkeypatch.setattr(PileSimulator, "pile", fake_pile)
+    out = sim(pd.DataFrame({"A": [0.6], "seed": [5]}))
+    assert calls == [None, 0.5 * sim.dt_fraction] and out["dt_fraction"].iloc[0] == 0.5 * sim.dt_fraction
+    assert out["chord_angle_deg"].iloc[0] == pytest.approx(pile.chord_angle_deg)
+
+    def always(self, values, seed, dt_fraction=None):
+        raise SimulationDiverged("a particle reached 1e3 m/s", None, 10)
+    monkeypatch.setattr(PileSimulator, "pile", always)
+    with pytest.raises(SimulationDiverged, match=r"seed 5, diverged at dt_fraction 0.2 and again at 0.1"):
+        sim(pd.DataFrame({"A": [0.6], "seed": [5]}))

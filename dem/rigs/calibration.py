@@ -21,6 +21,7 @@ import copy
 import csv
 import hashlib
 import json
+import logging
 import math
 import re
 import time
@@ -39,11 +40,13 @@ from dem.measure import PileAngle, measure_pile_angle
 from dem.rigs.lifting_cylinder import LiftingCylinderGeometry, LiftingCylinderTest, Pour
 from dem.simulation import SimulationDiverged, threads_for
 
+log = logging.getLogger(__name__)
+
 COMPONENTS = ("seed", "cluster", "stalk", "mixture")
 CONFIG_DIR = ASSETS_DIR / "calibration"
 PAPER_DIR = ASSETS_DIR / "paper"
 RESPONSES = ("angle_of_repose_deg", "angle_sd_deg", "chord_angle_deg", "cone_angle_deg", "sides_read", "pile_height_mm",
-             "toe_radius_mm", "sim_time_s", "wall_time_s")
+             "toe_radius_mm", "sim_time_s", "wall_time_s", "dt_fraction")
 # Physical limits of the pair parameters for the ascent path and the surface region: the engine's
 # own validity bounds (dem.materials), so the path stops where the engine would refuse the value.
 PHYSICAL_LIMITS = {name: tuple(bounds) for name, bounds in _PAIR_BOUNDS.items()}
@@ -197,16 +200,18 @@ class PileSimulator:
             templates[key] = _TEMPLATE_CACHE[cache_key]
         return Pour.population(population, templates)
 
-    def pile(self, values: Mapping[str, float], seed: int):
+    def pile(self, values: Mapping[str, float], seed: int, dt_fraction: float | None = None):
         """The PileResult of one pile with these factor values and random seed (run on `threads`
-        numba threads; the caller's thread count is restored afterwards)."""
+        numba threads; the caller's thread count is restored afterwards), at the simulator's
+        dt_fraction unless another is given."""
         materials = self.materials(values)
         radius = None
         if self.component == "seed":
             radius = float(load_card_table(self.card_path)["shape"]["seed"]["model_radius_m"]["value"])
         test = LiftingCylinderTest(materials, ContactModel(rolling=self.rolling), n_particles=int(self.n_particles),
                                    seed=int(seed), component="seed", radius_m=radius, radius_sd_m=self.radius_sd_m,
-                                   geometry=self.geometry, dt_fraction=self.dt_fraction, pour=self._pour(seed))
+                                   geometry=self.geometry, pour=self._pour(seed),
+                                   dt_fraction=self.dt_fraction if dt_fraction is None else dt_fraction)
         with threads_for(self.threads):
             return test.run()
 
@@ -230,14 +235,26 @@ class PileSimulator:
             values = {c: float(row[c]) for c in runs.columns if c != "seed"}
             seed = int(row["seed"])
             start = time.perf_counter()
+            dt_fraction = self.dt_fraction
             try:
-                result = self.pile(values, seed)
+                try:
+                    result = self.pile(values, seed)
+                except SimulationDiverged as first:
+                    # one retry of the same pile from the start at half the timestep: a clump pile
+                    # can go unstable where its spheres press on a slender body's small moment
+                    # (README, the stalk calibration); the timestep used is recorded with the pile
+                    dt_fraction = 0.5 * self.dt_fraction
+                    log.warning("%s pile with %s, seed %d diverged (%s); rerunning it at dt_fraction %.3g",
+                                self.component, json.dumps(values), seed, first, dt_fraction)
+                    result = self.pile(values, seed, dt_fraction=dt_fraction)
             except SimulationDiverged as e:  # name the pile, so it can be rerun alone
-                raise SimulationDiverged(f"{self.component} pile with {json.dumps(values)}, seed {seed}: {e}",
+                raise SimulationDiverged(f"{self.component} pile with {json.dumps(values)}, seed {seed}, diverged at "
+                                         f"dt_fraction {self.dt_fraction} and again at {dt_fraction}: {e}",
                                          e.last_good_state, e.last_good_step) from e
             out.append(pile_responses(result.pile) | {
                 "sim_time_s": float(result.sim_time_s),
                 "wall_time_s": float(time.perf_counter() - start),
+                "dt_fraction": float(dt_fraction),
             })
             if self.snapshot_dir:
                 write_snapshot(self.snapshot_dir, seed, values, result.positions_m, result.radii_m, result.pile)
