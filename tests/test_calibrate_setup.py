@@ -247,3 +247,19 @@ def test_a_diverging_pile_is_rerun_once_at_half_the_timestep_and_says_so(monkeyp
     monkeypatch.setattr(PileSimulator, "pile", always)
     with pytest.raises(SimulationDiverged, match=r"seed 5, diverged at dt_fraction 0.2 and again at 0.1"):
         sim(pd.DataFrame({"A": [0.6], "seed": [5]}))
+
+
+def test_a_one_factor_path_gets_a_second_surface_factor_the_next_largest_effect():
+    from app.commands.calibrate import widen_region
+    cfg = load_calibration_config("cluster")
+    region = pd.DataFrame([{"name": "B", "unit": "1", "low": 0.11, "high": 0.15}])
+    held = pd.DataFrame({"name": list("ACDEF"), "value": [0.685, 0.285, 0.625, 0.055, 0.32]})
+    effects = pd.DataFrame({"term": list("BEDCAF"), "t": [4.08, 1.50, 1.42, 0.95, 0.54, 0.53],
+                            "abs_t": [4.08, 1.50, 1.42, 0.95, 0.54, 0.53], "p": [0.01, 0.19, 0.21, 0.39, 0.61, 0.62]})
+    wide, still_held, note = widen_region(cfg, region, held, effects)
+    assert list(wide["name"]) == ["B", "E"] and "E" not in set(still_held["name"]) and len(still_held) == 4
+    step = cfg.steps["E"]
+    assert wide.iloc[1]["low"] == pytest.approx(0.055 - step) and wide.iloc[1]["high"] == pytest.approx(0.055 + step)
+    assert "next largest screening effect" in note
+    two = pd.concat([region, wide.iloc[[1]]], ignore_index=True)
+    assert widen_region(cfg, two, still_held, effects)[2] == ""  # two factors: nothing added

@@ -72,7 +72,9 @@ class CalibrationOutcome:
     comparison: pd.DataFrame          # ours vs the base card (the paper's final values) vs measured
     significance: pd.DataFrame        # our screening vs the paper's Table 9 (seed defaults)
     direction: str
-    moving: list[str]
+    moving: list[str]                 # the factors the path moved
+    surface_region: pd.DataFrame      # the response surface's factor table (path factors, widened to two)
+    surface_held: pd.DataFrame        # name, value of the factors held through surface and verification
     notes: list[str]
     wall_time_s: float                # this invocation
     run_wall_time_s: float            # sum of the piles' own wall times (all sessions)
@@ -98,6 +100,31 @@ def choose_moving(effects: pd.DataFrame, max_moving: int, moving: list[str] | No
         raise ValueError("no factor was significant in the screening (" + table + "); name the factors to move "
                          "with --moving, raise --alpha, add --replicates or widen the factor ranges")
     return list(sig["term"])[:max_moving]
+
+
+def widen_region(config: CalibrationConfig, region: pd.DataFrame, held: pd.DataFrame,
+                 effects: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame, str]:
+    """A response surface needs two factors. Where the path moved one, add the held factor with
+    the next largest screening |t|, over its held value +- one step (inside its physical limits).
+    Returns the region, the held table and a note ('' when nothing was added)."""
+    if len(region) >= 2:
+        return region, held, ""
+    candidates = effects[effects["term"].isin(set(held["name"]))].sort_values("abs_t", ascending=False)
+    if candidates.empty:
+        raise ValueError("a response surface needs two factors, and no other factor was screened; "
+                         "add one with --factor or move two with --moving")
+    extra = candidates.iloc[0]
+    name = str(extra["term"])
+    value = float(held.loc[held["name"] == name, "value"].iloc[0])
+    step = float(config.steps[name])
+    lo, hi = _limits_for(config).get(name, (-np.inf, np.inf))
+    unit = config.factors.set_index("name").loc[name, "unit"]
+    row = pd.DataFrame([{"name": name, "unit": unit, "low": max(value - step, lo), "high": min(value + step, hi)}])
+    region = pd.concat([region, row[region.columns]], ignore_index=True)
+    held = held[held["name"] != name].reset_index(drop=True)
+    note = (f"only {', '.join(region['name'].iloc[:-1])} moved along the path; the response surface adds {name}, "
+            f"the next largest screening effect (t = {extra['t']:.2f}, p = {extra['p']:.3g}), over {value:g} +- {step:g}")
+    return region, held, note
 
 
 def _limits_for(config: CalibrationConfig) -> dict[str, tuple[float, float]]:
@@ -279,18 +306,22 @@ def run_calibration(config: CalibrationConfig, store: RunStore, executor=None, c
     a, path_notes = follow_path(config, s.effects, moving, direction, target, common, log)
     notes += path_notes
 
-    log(f"[{name}] response surface over {', '.join(a.region['name'])}")
-    rs = response_surface(a.region, sim, held=a.held, replicates=opts["replicates"], alpha=opts["alpha"], **common)
-    opt, opt_note = solve_optimum(rs, a.region, target, opts["rule"], name, store)
+    region, held, widen_note = widen_region(config, a.region, a.held, s.effects)
+    if widen_note:
+        notes.append(widen_note)
+        log(widen_note)
+    log(f"[{name}] response surface over {', '.join(region['name'])}")
+    rs = response_surface(region, sim, held=held, replicates=opts["replicates"], alpha=opts["alpha"], **common)
+    opt, opt_note = solve_optimum(rs, region, target, opts["rule"], name, store)
     if opt_note:
         notes.append(opt_note)
 
     log(f"[{name}] verification: {opts['verification_replicates']} piles at the chosen point")
-    v = verification(a.region, opt.chosen, sim, target, held=a.held, replicates=opts["verification_replicates"],
+    v = verification(region, opt.chosen, sim, target, held=held, replicates=opts["verification_replicates"],
                      **common)
-    values = {n: float(opt.chosen[n].iloc[0]) for n in a.region["name"]}
-    values |= {str(n): float(x) for n, x in zip(a.held["name"], a.held["value"])}
-    roles = {n: ("calibrated" if n in set(a.region["name"]) else "held") for n in values}
+    values = {n: float(opt.chosen[n].iloc[0]) for n in region["name"]}
+    values |= {str(n): float(x) for n, x in zip(held["name"], held["value"])}
+    roles = {n: ("calibrated" if n in set(region["name"]) else "held") for n in values}
     flags = range_flags(values, config.factors, config.measured_ranges, roles)
     for r in flags[flags["flag"]].itertuples(index=False):
         notes.append(f"{r.name} = {r.pair}.{r.parameter} = {r.value:.4g} is {r.status} the measured range "
@@ -304,7 +335,7 @@ def run_calibration(config: CalibrationConfig, store: RunStore, executor=None, c
     out = CalibrationOutcome(
         name=name, config=config, screening=s, ascent=a, surface=rs, optimum=opt, verification=v, values=values,
         roles=roles, flags=flags, comparison=comparison, significance=significance, direction=direction,
-        moving=list(a.region["name"]), notes=notes, wall_time_s=time.perf_counter() - start,
+        moving=list(a.region["name"]), surface_region=region, surface_held=held, notes=notes, wall_time_s=time.perf_counter() - start,
         run_wall_time_s=run_wall, new_runs=store.count() - before, store_path=str(store.path))
     for n_, t in {"flags": flags, "comparison": comparison, "significance": significance,
                   "notes": pd.DataFrame({"note": notes})}.items():
@@ -345,7 +376,8 @@ def _stage_tables(outcome: CalibrationOutcome) -> dict[str, pd.DataFrame]:
     factors["step_source"] = [outcome.config.step_sources[n] for n in factors["name"]]
     return {"factors": factors, "screening_runs": s.runs, "screening_anova": s.anova,
             "screening_statistics": s.statistics, "screening_effects": s.effects, "ascent_runs": a.runs,
-            "ascent_path": a.path, "surface_region": a.region, "held": a.held, "surface_runs": rs.runs,
+            "ascent_path": a.path, "surface_region": outcome.surface_region, "held": outcome.surface_held,
+            "surface_runs": rs.runs,
             "surface_anova": rs.anova, "surface_statistics": rs.statistics,
             "surface_reduced_anova": rs.reduced_anova, "surface_reduced_coefficients": rs.reduced_coefficients,
             "surface_reduced_actual_coefficients": rs.reduced_actual_coefficients,
@@ -538,7 +570,7 @@ def _plots(outcome: CalibrationOutcome, pile_dir: Path) -> dict[str, str]:
     p.text(0.6, target + 1.2, f"target {target:g} +- 1 deg", size=10, color="#2ca02c")
     plots["ascent"] = p.svg()
     # response surface: predicted angle over the two factors of largest effect
-    region = as_factors(outcome.ascent.region)
+    region = as_factors(outcome.surface_region)
     coef = outcome.surface.reduced_coefficients
     if len(region) >= 2:
         lin = coef.set_index("term")["coefficient"]
