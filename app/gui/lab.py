@@ -706,8 +706,10 @@ class ReposeLab:
         self.rec_live.disabled = False
         with self.server.atomic():
             self.pile_scene.show_spheres(snap.positions_m, snap.radii_m)
-            # no 'paper measured' beside it: a calibration pile may be of another component than the card's seed
-            self.pile_scene.show_generatrices(pile_generatrices(snap.pile), snap.pile.angle_deg, None)
+            # labelled with the flank fit, or the chord where no side is read; no 'paper measured'
+            # beside it: a calibration pile may be of another component than the card's seed
+            angle = snap.pile.angle_deg if np.isfinite(snap.pile.angle_deg) else snap.pile.chord_angle_deg
+            self.pile_scene.show_generatrices(pile_generatrices(snap.pile), angle, None)
         self.cal_pile_text.content = pile_summary(snap)
         self.set_view("pile")
         extent = max(float(snap.pile.toe_radius_m), float(snap.pile.height_m), 1e-3)
