@@ -240,9 +240,9 @@ class PileSimulator:
                 try:
                     result = self.pile(values, seed)
                 except SimulationDiverged as first:
-                    # one retry of the same pile from the start at half the timestep: a clump pile
-                    # can go unstable where its spheres press on a slender body's small moment
-                    # (README, the stalk calibration); the timestep used is recorded with the pile
+                    # one retry of the same pile from the start at half the timestep: a stalk pile
+                    # went unstable at 20% of the Rayleigh time and runs at 10% (README, the stalk
+                    # calibration); the timestep used is recorded with the pile
                     dt_fraction = 0.5 * self.dt_fraction
                     log.warning("%s pile with %s, seed %d diverged (%s); rerunning it at dt_fraction %.3g",
                                 self.component, json.dumps(values), seed, first, dt_fraction)
