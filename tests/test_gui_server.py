@@ -180,3 +180,13 @@ def test_a_calibration_pile_is_shown_from_its_snapshot(lab, tmp_path):
     lab.rec_live.value = True  # back to live: the run's frames may draw again
     assert not lab.replay_mode
     lab.cal_pile_folder.value = ""
+
+
+def test_the_session_pile_folder_goes_when_the_lab_stops():
+    lab = start_lab(port=0, light_rendering=True)
+    try:
+        folder = lab.session_pile_dir
+        assert folder.is_dir() and lab.pile_folder() == folder
+    finally:
+        stop_lab(lab)
+    assert not folder.exists()

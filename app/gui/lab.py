@@ -13,6 +13,7 @@ Tabs: Particles, Contacts, Pile, Calibration, Teaching, Gap. The GUI only drives
 from __future__ import annotations
 
 import logging
+import shutil
 import tempfile
 import threading
 import time
@@ -932,6 +933,8 @@ class ReposeLab:
         self.runner.stop(wait=True)
         if self._loop_thread is not None:
             self._loop_thread.join(timeout=5)
+        if self._session_pile_dir is not None:  # this session's DEM pile snapshots go with it
+            shutil.rmtree(self._session_pile_dir, ignore_errors=True)
 
 
 def start_lab(host: str = "127.0.0.1", port: int = 8080, card_path: str | Path = DEFAULT_MATERIAL_CARD,
