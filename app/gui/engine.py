@@ -25,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
+from app.gui.browser import wait_until
 from dem.contact import ContactModel
 from dem.materials import MaterialSet
 from dem.rigs.lifting_cylinder import LiftingCylinderGeometry, LiftingCylinderTest, PileResult, Pour
@@ -370,12 +371,7 @@ class PileRunner:
         return not self._thread.is_alive()
 
     def wait_for(self, predicate, timeout: float = 10.0, poll_s: float = 0.01) -> bool:
-        end = time.perf_counter() + timeout
-        while time.perf_counter() < end:
-            if predicate():
-                return True
-            time.sleep(poll_s)
-        return predicate()
+        return wait_until(predicate, timeout, poll_s)
 
     def status(self) -> RunStatus:
         t = self.test

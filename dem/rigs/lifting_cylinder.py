@@ -251,9 +251,9 @@ def _scaled(t, s: float):
 
 
 def build_particles(pour: Pour, materials: MaterialSet, centres: np.ndarray, rng: np.random.Generator,
-                    lay_flat: bool = False):
+                    long_axes: np.ndarray | None = None):
     """Sphere State (free spheres first, then clump spheres) and the clumps' Bodies; clumps at
-    random orientations, or lying (long axis horizontal) with `lay_flat`."""
+    random orientations, or lying with these body-frame long axes horizontal (Pour.long_axes)."""
     single = np.array([len(pour.templates[k].radii_m) == 1 and not np.any(pour.templates[k].centres_m) for k in pour.keys])
     free_rows, clump_rows = np.flatnonzero(single), np.flatnonzero(~single)
     radius = np.array([pour.templates[pour.keys[i]].radii_m[0] * pour.scales[i] for i in free_rows])
@@ -269,7 +269,7 @@ def build_particles(pour: Pour, materials: MaterialSet, centres: np.ndarray, rng
     cmat = np.array([materials.index(pour.materials[pour.keys[i]]) for i in clump_rows], dtype=np.int64)
     vc = np.zeros((len(clump_rows), 3))
     vc[:, 2] = -rng.uniform(0.0, 0.1, len(clump_rows))
-    q = lying_quaternions(pour.long_axes()[0][clump_rows], rng) if lay_flat else random_quaternions(len(scaled), rng)
+    q = random_quaternions(len(scaled), rng) if long_axes is None else lying_quaternions(long_axes[clump_rows], rng)
     clumped, bodies = clump_state(scaled, np.arange(len(scaled)), centres[clump_rows], q, cmat, velocities=vc)
     state = clumped if free is None else merge_states(free, clumped)
     return state, bodies
@@ -315,10 +315,10 @@ class LiftingCylinderTest:
         r_cyl = 0.5 * geometry.cylinder_inner_diameter_m
         bounding = pour.bounding_radii()
         self.particle_diameter_m = float(np.mean(pour.equivalent_diameters()))
-        lay_flat = bool(geometry.lay_flat)
+        long_axes, half_thickness = pour.long_axes() if geometry.lay_flat else (None, None)
         centres = pack_cylinder(bounding, r_cyl, geometry.fill_bottom_m, geometry.fill_top_m, rng,
-                                half_thickness_m=pour.long_axes()[1] if lay_flat else None)
-        state, bodies = build_particles(pour, materials, centres, rng, lay_flat=lay_flat)
+                                half_thickness_m=half_thickness)
+        state, bodies = build_particles(pour, materials, centres, rng, long_axes=long_axes)
         self.cylinder = Cylinder(base=np.array([0.0, 0.0, geometry.cylinder_gap_m]), axis=np.array([0.0, 0.0, 1.0]),
                                  radius=r_cyl, length=geometry.cylinder_height_m, material=wall_material)
         if geometry.base_diameter_m > 0:
