@@ -123,8 +123,11 @@ def test_a_calibration_pile_is_drawn_from_its_snapshot(lab, page, tmp_path):
     page.get_by_text("Piles of this stage").click()
     page.get_by_role("button", name="Show pile in 3D").click()
     assert wait(lambda: f"pile seed {seed}" in lab.cal_pile_text.content, 30)
-    page.wait_for_timeout(2500)
-    after = seed_pixels(page.screenshot())
-    assert after > before + 0.02, (before, after)
+    shots = []  # software rendering on a busy machine may take a few frames to reach the new camera
+
+    def drawn():
+        shots.append(seed_pixels(page.screenshot()))
+        return shots[-1] > before + 0.02
+    assert wait(drawn, 20), (before, shots)
     lab.rec_live.value = True
     lab.cal_pile_folder.value = ""

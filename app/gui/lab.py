@@ -714,7 +714,7 @@ class ReposeLab:
         self.cal_pile_text.content = pile_summary(snap)
         self.set_view("pile")
         extent = max(float(snap.pile.toe_radius_m), float(snap.pile.height_m), 1e-3)
-        self._frame_camera((2.0 * extent, -3.0 * extent, 1.6 * extent), (0.0, 0.0, 0.2 * extent))
+        self._frame_camera((1.5 * extent, -2.25 * extent, 1.2 * extent), (0.0, 0.0, 0.2 * extent))
 
     def _frame_camera(self, position, look_at) -> None:
         for client in self.server.get_clients().values():
