@@ -167,7 +167,7 @@ def ascent(factors, effects: pd.DataFrame, simulate: Simulate, target: float,
            limits: Mapping[str, tuple[float, float]] | None = None,
            replicates: int = 1, response: str | None = None, seed: int = 0,
            calibration: str = "calibration", store: RunStore | None = None,
-           executor: Executor | None = None) -> Ascent:
+           executor: Executor | None = None, stage: str = "ascent") -> Ascent:
     """Steepest ascent along the significant screening effects, toward `target`.
 
     effects: the screening effects table (term, coefficient, significant).
@@ -176,6 +176,8 @@ def ascent(factors, effects: pd.DataFrame, simulate: Simulate, target: float,
     limits: physical bounds per factor (e.g. friction >= 0, restitution <= 1): a path that leaves
         them is refused, and the response-surface region is clipped to them.
     The response-surface region is the path step closest to the target +- one step.
+    stage: the name of this path in seeds, run keys and stored tables ("ascent"; a second leg
+        from the first one's closest step gets another name, so their piles never share a seed).
     """
     fs = as_factors(factors)
     eff = effects.set_index("term")
@@ -209,10 +211,10 @@ def ascent(factors, effects: pd.DataFrame, simulate: Simulate, target: float,
     for r in range(1, replicates + 1):
         part = path.copy()
         part.insert(1, "replicate", r)
-        part.insert(2, "seed", [run_seed(seed, "ascent", int(s), r) for s in path["step"]])
+        part.insert(2, "seed", [run_seed(seed, stage, int(s), r) for s in path["step"]])
         parts.append(part)
     runs = pd.concat(parts, ignore_index=True)
-    done = run_table(runs, simulate, _stage(calibration, "ascent"), names, store, executor)
+    done = run_table(runs, simulate, _stage(calibration, stage), names, store, executor)
     y = _pick_response(done, list(runs.columns), response)
     summary = path.copy()
     grouped = done.groupby("step")[y]
@@ -235,8 +237,9 @@ def ascent(factors, effects: pd.DataFrame, simulate: Simulate, target: float,
     held_table = pd.DataFrame({"name": [n for n in names if n not in coefficients],
                                "value": [held_values[n] for n in names if n not in coefficients]})
     out = Ascent(runs=done, path=summary, best=best, region=region, held=held_table)
-    _store_tables(store, calibration, {"ascent_runs": done, "ascent_path": summary, "ascent_best": best,
-                                       "surface_region": region, "held": held_table})
+    region_names = ("surface_region", "held") if stage == "ascent" else (f"{stage}_region", f"{stage}_held")
+    _store_tables(store, calibration, {f"{stage}_runs": done, f"{stage}_path": summary, f"{stage}_best": best,
+                                       region_names[0]: region, region_names[1]: held_table})
     return out
 
 

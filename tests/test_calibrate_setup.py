@@ -188,6 +188,72 @@ def test_the_path_stops_at_a_physical_limit_and_the_optimum_says_the_target_is_o
     assert out.optimum.chosen["predicted"].iloc[0] < 27.34 - 5
 
 
+class SaturatingLaw:
+    """Rolling friction (B, E) raises the angle up to 20 deg and no further; past B = 0.09 the sliding
+    friction A starts to matter (its effect grows with B), while in the screening region it barely
+    does (slope 1 deg per unit): the seed calibration's situation, which a one-leg path cannot
+    resolve. C has a small positive, D and F small negative slopes."""
+
+    noise_sd = 0.3
+
+    def mean(self, v):
+        rolling = min(20.0, 6.0 + 80.0 * v["B"] + 100.0 * v["E"])
+        sliding = (1.0 + 2000.0 * max(0.0, v["B"] - 0.09)) * (v["A"] - 0.6)
+        return rolling + sliding + 1.0 * (v["C"] - 0.39) - 1.0 * (v["D"] - 0.55) - 1.0 * (v["F"] - 0.425)
+
+    def __call__(self, runs):
+        y = [self.mean(r) + np.random.default_rng(int(r["seed"])).normal(0, self.noise_sd) for _, r in runs.iterrows()]
+        return pd.DataFrame({"angle_of_repose_deg": y}, index=runs.index)
+
+
+class SaturatingPile(PileSimulator):
+    def __call__(self, runs):
+        return SaturatingLaw()(runs)
+
+
+def test_a_path_that_saturates_short_of_the_target_is_followed_by_a_second_leg_on_the_held_factors(tmp_path):
+    from app.commands.calibrate import brackets
+    from doe.executors import SerialExecutor
+
+    cfg = load_calibration_config("seed")
+    cfg.simulator = SaturatingPile(**{f.name: getattr(cfg.simulator, f.name) for f in fields(cfg.simulator)})
+    law = SaturatingLaw()
+    with RunStore(tmp_path / "s.sqlite") as store:
+        out = run_calibration(cfg, store, SerialExecutor(), calibration="sat", log=_quiet)
+        eff = out.screening.effects.set_index("term")
+        # the premise: only B and E significant; A, C point up and D, F down, all too small to count
+        assert set(eff.index[eff["significant"]]) == {"B", "E"}
+        assert (eff.loc[["A", "C"], "coefficient"] > 0).all() and (eff.loc[["D", "F"], "coefficient"] < 0).all()
+        assert not brackets(out.ascent.path) and out.ascent.path["mean"].max() < 21.5  # 20 deg and noise
+        leg = out.second_leg
+        assert leg is not None and set(leg.region["name"]) == {"A", "C"}  # the factors pointing toward 27.34
+        assert brackets(leg.path)
+        best1 = out.ascent.best.iloc[0]
+        assert (leg.path["B"] == best1["B"]).all() and (leg.path["E"] == best1["E"]).all()
+        assert leg.path["A"].iloc[0] == 0.6 and leg.path["D"].iloc[0] == 0.55  # starts at the held values
+        assert not set(leg.runs["seed"]) & set(out.ascent.runs["seed"])  # its own seeds
+        assert set(out.surface_region["name"]) == {"A", "C"}
+        assert any("second leg from that step moves" in n for n in out.notes)
+        assert abs(out.verification.summary.iloc[0]["error"]) < 1.0  # noise 0.3: mean of 3 has sd 0.17
+        assert out.values["A"] > 0.6 + 0.075  # moved up at least one step from where the leg began
+        assert out.flags.set_index("name").loc["B", "status"] == "above"  # the first path's B, kept, is flagged
+        n_piles = store.count()
+        again = run_calibration(cfg, store, SerialExecutor(), calibration="sat", log=_quiet)
+        assert again.new_runs == 0 and store.count() == n_piles and again.values == out.values
+    files = write_outputs(out, tmp_path / "run")
+    assert (Path(files["tables"]) / "ascent2_path.csv").is_file()
+    assert "Second leg" in Path(files["report"]).read_text()
+    # switched off, the calibration stops at the first path and says so
+    cfg_off = load_calibration_config("seed", overrides={"calibration": {"second_leg": False}})
+    cfg_off.simulator = cfg.simulator
+    with RunStore(tmp_path / "off.sqlite") as store:
+        off = run_calibration(cfg_off, store, SerialExecutor(), calibration="sat", log=_quiet)
+    assert off.second_leg is None and set(off.surface_region["name"]) == {"B", "E"}
+    assert off.verification.summary.iloc[0]["error"] < -5  # 20 deg is as far as B and E go
+    with pytest.raises(ValueError, match="second_leg must be true or false"):
+        load_calibration_config("seed", overrides={"calibration": {"second_leg": 1}})
+
+
 def test_range_flags_name_side_and_measured_range():
     cfg = load_calibration_config("seed")
     values = {"A": 0.6, "B": 0.2, "C": 0.30, "D": 0.55, "E": 0.04, "F": 0.425}

@@ -72,7 +72,8 @@ class CalibrationOutcome:
     comparison: pd.DataFrame          # ours vs the base card (the paper's final values) vs measured
     significance: pd.DataFrame        # our screening vs the paper's Table 9 (seed defaults)
     direction: str
-    moving: list[str]                 # the factors the path moved
+    moving: list[str]                 # the factors the (first) path moved
+    second_leg: Ascent | None         # the leg from the first path's closest step, where that fell short
     surface_region: pd.DataFrame      # the response surface's factor table (path factors, widened to two)
     surface_held: pd.DataFrame        # name, value of the factors held through surface and verification
     notes: list[str]
@@ -132,10 +133,11 @@ def _limits_for(config: CalibrationConfig) -> dict[str, tuple[float, float]]:
 
 
 def steps_within_limits(factors, coefficients: dict[str, float], held: dict[str, float], step_sizes: dict[str, float],
-                        direction: str, max_steps: int, limits: dict[str, tuple[float, float]]) -> tuple[int, str]:
+                        direction: str, max_steps: int, limits: dict[str, tuple[float, float]],
+                        base: dict[str, float] | None = None) -> tuple[int, str]:
     """How many path steps stay inside the physical limits, and which factor stops it (or '')."""
     path = steepest_ascent_path(factors, coefficients, held, n_steps=max_steps, step_sizes=step_sizes,
-                                direction=direction)
+                                base=base, direction=direction)
     for i, row in path.iterrows():
         for name in coefficients:
             lo, hi = limits.get(name, (-np.inf, np.inf))
@@ -144,53 +146,108 @@ def steps_within_limits(factors, coefficients: dict[str, float], held: dict[str,
     return max_steps, ""
 
 
+def brackets(path: pd.DataFrame) -> bool:
+    """Whether a path's mean reaches or crosses the target between two steps."""
+    err = path["error"].to_numpy(dtype=float)
+    return bool(np.any(err == 0) or np.any(np.sign(err[:-1]) != np.sign(err[1:])))
+
+
 def follow_path(config: CalibrationConfig, effects: pd.DataFrame, moving: list[str], direction: str, target: float,
-                common: dict, log: Log) -> tuple[Ascent, list[str]]:
+                common: dict, log: Log, factor_table: pd.DataFrame | None = None,
+                held: dict[str, float] | None = None, base: dict[str, float] | None = None,
+                stage: str = "ascent") -> tuple[Ascent, list[str]]:
     """The steepest-ascent stage, extended past the screening region until the path brackets the
     target (the mean crosses it between two steps), turns away from it, or meets max_steps or a
     physical limit. Runs of earlier lengths are reused from the store, so each extension costs
-    only its new steps."""
+    only its new steps.
+
+    factor_table / held / base: the factors' ranges (default: the config's), the held values
+    (default: the centres) and the moving factors' start (default: the end of their range the path
+    leaves), for a second leg that starts where the first one came closest; `stage` names it."""
     opts = config.options
-    fs = as_factors(config.factor_table())
+    fs = as_factors(config.factor_table() if factor_table is None else factor_table)
     eff = effects.set_index("term")
     coefficients = {f.name: float(eff.loc[f.name, "coefficient"]) for f in fs if f.name in moving}
-    held = {f.name: f.centre for f in fs if f.name not in moving}
+    held = {f.name: f.centre for f in fs if f.name not in moving} if held is None else dict(held)
     step_sizes = {m: config.steps[m] for m in coefficients}
     limits = _limits_for(config)
-    cap, stopper = steps_within_limits(fs, coefficients, held, step_sizes, direction, opts["max_steps"], limits)
+    cap, stopper = steps_within_limits(fs, coefficients, held, step_sizes, direction, opts["max_steps"], limits,
+                                       base)
     if cap < 2:
         raise ValueError(f"the {direction} path leaves the physical limits at once ({stopper}); shorten the steps")
     n = min(opts["n_steps"], cap)
+    what = "the path" if stage == "ascent" else "the second leg"
     notes = []
     while True:
-        log(f"{direction}: {n} steps along {', '.join(f'{m} {step_sizes[m]:+g}' for m in coefficients)}")
-        a = ascent(fs, effects, config.simulator, target, held=held, step_sizes=step_sizes, n_steps=n,
-                   direction=direction, moving=moving, limits=limits, replicates=opts["replicates"], **common)
-        err = a.path["error"].to_numpy(dtype=float)
-        crossed = bool(np.any(err == 0) or np.any(np.sign(err[:-1]) != np.sign(err[1:])))
+        log(f"{direction} ({stage}): {n} steps along {', '.join(f'{m} {step_sizes[m]:+g}' for m in coefficients)}")
+        a = ascent(fs, effects, config.simulator, target, held=held, step_sizes=step_sizes, n_steps=n, base=base,
+                   direction=direction, moving=moving, limits=limits, replicates=opts["replicates"], stage=stage,
+                   **common)
         best = int(a.best["step"].iloc[0])
-        if crossed:
+        if brackets(a.path):
             break
         if best <= n - PATIENCE:
-            notes.append(f"the path turned away from the target {target:g} deg before reaching it (closest at step "
+            notes.append(f"{what} turned away from the target {target:g} deg before reaching it (closest at step "
                          f"{best}, {float(a.best['mean'].iloc[0]):.2f} deg): the moving factors cannot reach it")
             break
         if n >= cap:
             why = stopper or f"max_steps = {opts['max_steps']}"
-            notes.append(f"the path stopped at step {n} without reaching the target {target:g} deg ({why}); "
+            notes.append(f"{what} stopped at step {n} without reaching the target {target:g} deg ({why}); "
                          f"closest {float(a.best['mean'].iloc[0]):.2f} deg at step {best}")
             break
         n = min(n + opts["extend_by"], cap)
     if n > opts["n_steps"]:
-        notes.append(f"the path was extended from {opts['n_steps']} to {n} steps (the target was not bracketed "
+        notes.append(f"{what} was extended from {opts['n_steps']} to {n} steps (the target was not bracketed "
                      "in fewer)")
-    by_name = {f.name: f for f in fs}
+    screened = {f.name: f for f in as_factors(config.factor_table())}
     best_row = a.best.iloc[0]
-    outside = [f"{m} = {best_row[m]:g} (screened {by_name[m].low:g}-{by_name[m].high:g})" for m in coefficients
-               if not by_name[m].low - 1e-12 <= best_row[m] <= by_name[m].high + 1e-12]
+    outside = [f"{m} = {best_row[m]:g} (screened {screened[m].low:g}-{screened[m].high:g})" for m in coefficients
+               if not screened[m].low - 1e-12 <= best_row[m] <= screened[m].high + 1e-12]
     if outside:
-        notes.append("the best step lies outside the screening region: " + ", ".join(outside))
+        notes.append(f"the best step of {what} lies outside the screening region: " + ", ".join(outside))
     return a, notes
+
+
+def second_leg_factors(effects: pd.DataFrame, first: Ascent, direction: str, max_moving: int) -> list[str]:
+    """The held factors whose screening effect points toward the target, largest |t| first (at
+    most max_moving): what is left to move once the first path cannot reach the target."""
+    sign = 1.0 if direction == "ascent" else -1.0
+    held = set(first.held["name"])
+    toward = effects[effects["term"].isin(held) & (np.sign(effects["coefficient"].astype(float)) == sign)]
+    return list(toward.sort_values("abs_t", ascending=False)["term"])[:max_moving]
+
+
+def follow_second_leg(config: CalibrationConfig, effects: pd.DataFrame, first: Ascent, direction: str,
+                      target: float, common: dict, log: Log) -> tuple[Ascent | None, list[str]]:
+    """Where the first path neither reached nor crossed the target, a second steepest-ascent leg from
+    its closest step: the first path's factors stay at that step's values, and the held factors whose
+    screening effects point toward the target move, each by its own step (the screening's signs; a
+    factor's effect there is small, which is why it was held, but once the first factors saturate it
+    is what is left). Returns the leg (None when no factor is left to move) and its notes."""
+    more = second_leg_factors(effects, first, direction, config.options["max_moving"])
+    best = first.best.iloc[0]
+    if not more:
+        return None, [f"the path did not reach the target and no held factor's screening effect points toward "
+                      f"it: no second leg (closest {float(best['mean']):.2f} deg)"]
+    eff = effects.set_index("term")
+    first_moving = list(first.region["name"])
+    # the first path's factors are held at its closest step, inside the region around it
+    table = config.factor_table().set_index("name")
+    for r in first.region.itertuples(index=False):
+        table.loc[r.name, ["low", "high"]] = [r.low, r.high]
+    table = table.reset_index()
+    held_now = dict(zip(first.held["name"], first.held["value"].astype(float)))
+    held = {m: float(best[m]) for m in first_moving} | {n: v for n, v in held_now.items() if n not in more}
+    base = {m: held_now[m] for m in more}
+    why = ", ".join(f"{m} (t = {float(eff.loc[m, 't']):.2f}, p = {float(eff.loc[m, 'p']):.3g})" for m in more)
+    notes = [f"the path along {', '.join(first_moving)} did not reach the target {target:g} deg (closest "
+             f"{float(best['mean']):.2f} deg at step {int(best['step'])}): a second leg from that step moves {why}, "
+             f"the held factors whose screening effects point toward the target, with "
+             f"{', '.join(f'{m} = {float(best[m]):g}' for m in first_moving)} kept"]
+    log(notes[0])
+    leg, leg_notes = follow_path(config, effects, more, direction, target, common, log, factor_table=table,
+                                 held=held, base=base, stage="ascent2")
+    return leg, notes + leg_notes
 
 
 def solve_optimum(surface: ResponseSurface, region: pd.DataFrame, target: float, rule: str, calibration: str,
@@ -305,8 +362,18 @@ def run_calibration(config: CalibrationConfig, store: RunStore, executor=None, c
     notes.append(f"screening mean {mean:.2f} deg vs target {target:g} deg: {direction} along {', '.join(moving)}")
     a, path_notes = follow_path(config, s.effects, moving, direction, target, common, log)
     notes += path_notes
+    leg, closest = None, a
+    if not brackets(a.path) and opts["second_leg"]:
+        leg, leg_notes = follow_second_leg(config, s.effects, a, direction, target, common, log)
+        notes += leg_notes
+        if leg is not None:
+            if abs(float(leg.best["error"].iloc[0])) < abs(float(a.best["error"].iloc[0])):
+                closest = leg
+            else:
+                notes.append("the second leg came no closer to the target than the first path: the response "
+                             "surface is built around the first path's closest step")
 
-    region, held, widen_note = widen_region(config, a.region, a.held, s.effects)
+    region, held, widen_note = widen_region(config, closest.region, closest.held, s.effects)
     if widen_note:
         notes.append(widen_note)
         log(widen_note)
@@ -335,10 +402,10 @@ def run_calibration(config: CalibrationConfig, store: RunStore, executor=None, c
     out = CalibrationOutcome(
         name=name, config=config, screening=s, ascent=a, surface=rs, optimum=opt, verification=v, values=values,
         roles=roles, flags=flags, comparison=comparison, significance=significance, direction=direction,
-        moving=list(a.region["name"]), surface_region=region, surface_held=held, notes=notes, wall_time_s=time.perf_counter() - start,
+        moving=list(a.region["name"]), second_leg=leg, surface_region=region, surface_held=held, notes=notes, wall_time_s=time.perf_counter() - start,
         run_wall_time_s=run_wall, new_runs=store.count() - before, store_path=str(store.path))
     for n_, t in {"flags": flags, "comparison": comparison, "significance": significance,
-                  "notes": pd.DataFrame({"note": notes})}.items():
+                  "surface_region": region, "held": held, "notes": pd.DataFrame({"note": notes})}.items():
         store.put_table(name, n_, t)
     return out
 
@@ -361,8 +428,11 @@ def summary(outcome: CalibrationOutcome) -> dict:
         "out_of_measured_range": records(outcome.flags[outcome.flags["flag"]]),
         "flags": records(outcome.flags), "extent": records(outcome.optimum.extent),
         "significance": records(outcome.significance), "comparison": records(outcome.comparison),
+        "second_leg": outcome.second_leg is not None,
+        "second_leg_moving": [] if outcome.second_leg is None else list(outcome.second_leg.region["name"]),
         "piles": int(len(outcome.screening.runs) + len(outcome.ascent.runs) + len(outcome.surface.runs)
-                     + len(outcome.verification.runs)),
+                     + len(outcome.verification.runs)
+                     + (0 if outcome.second_leg is None else len(outcome.second_leg.runs))),
         "new_piles_this_run": outcome.new_runs, "wall_time_s": outcome.wall_time_s,
         "run_wall_time_s": outcome.run_wall_time_s, "notes": outcome.notes, "store": outcome.store_path,
         "config_sources": c.sources, "code_version": code_version(),
@@ -374,9 +444,11 @@ def _stage_tables(outcome: CalibrationOutcome) -> dict[str, pd.DataFrame]:
     factors = outcome.config.factors.copy()
     factors["step"] = [outcome.config.steps[n] for n in factors["name"]]
     factors["step_source"] = [outcome.config.step_sources[n] for n in factors["name"]]
+    second = {} if outcome.second_leg is None else {"ascent2_runs": outcome.second_leg.runs,
+                                                     "ascent2_path": outcome.second_leg.path}
     return {"factors": factors, "screening_runs": s.runs, "screening_anova": s.anova,
             "screening_statistics": s.statistics, "screening_effects": s.effects, "ascent_runs": a.runs,
-            "ascent_path": a.path, "surface_region": outcome.surface_region, "held": outcome.surface_held,
+            "ascent_path": a.path, **second, "surface_region": outcome.surface_region, "held": outcome.surface_held,
             "surface_runs": rs.runs,
             "surface_anova": rs.anova, "surface_statistics": rs.statistics,
             "surface_reduced_anova": rs.reduced_anova, "surface_reduced_coefficients": rs.reduced_coefficients,
@@ -408,7 +480,7 @@ def card_for(outcome: CalibrationOutcome) -> dict:
         "out_of_measured_range": [f"{r.pair}.{r.parameter} = {r.value:.4g} ({r.status} {r.measured_low:g}-"
                                   f"{r.measured_high:g})" for r in outcome.flags[outcome.flags["flag"]].itertuples()],
         "notes": list(outcome.notes), "options": {k: v for k, v in c.options.items() if v is not None},
-        "tables": {k: table_record(tables[k]) for k in keep},
+        "tables": {k: table_record(tables[k]) for k in keep + ["ascent2_path"] if k in tables},
     }
     source = (f"reposelab calibrate --component {c.component} ({outcome.name}, {calibration['created']}): "
               f"verified {vs['mean']:.2f} +- {vs['sd']:.2f} deg over {int(vs['n'])} piles vs {c.target_deg:g} deg")
@@ -526,6 +598,26 @@ def _colour(value: float, lo: float, hi: float) -> str:
     return f"rgb({r},{g},{b})"
 
 
+def _path_plot(path: pd.DataFrame, moving: list[str], factors: pd.DataFrame, target: float, y: str,
+               title: str) -> str:
+    """A path's mean angle by step, the target band, and 'out' under steps outside the screening ranges."""
+    ys = path["mean"].to_numpy(float)
+    lo_y, hi_y = min(ys.min(), target) - 2, max(ys.max(), target) + 2
+    p = _Plot((0.5, len(path) + 0.5), (lo_y, hi_y), title=title, x_label="step", y_label=f"{y}")
+    p.hband(target - 1, target + 1)
+    p.line([0.5, len(path) + 0.5], [target, target], color="#2ca02c", dash="5 3")
+    p.line(path["step"], ys)
+    moving = [m for m in moving if m in path.columns]
+    p.dots(path["step"], ys, title=[", ".join(f"{m}={r[m]:g}" for m in moving) + f": {r['mean']:.2f} deg"
+                                    for _, r in path.iterrows()])
+    fs = {r.name: r for r in factors.itertuples()}
+    for _, r in path.iterrows():
+        if not all(fs[m].low - 1e-12 <= r[m] <= fs[m].high + 1e-12 for m in moving):
+            p.text(r["step"], lo_y + 0.5, "out", anchor="middle", size=9, color="#d62728")
+    p.text(0.6, target + 1.2, f"target {target:g} +- 1 deg", size=10, color="#2ca02c")
+    return p.svg()
+
+
 def _plots(outcome: CalibrationOutcome, pile_dir: Path) -> dict[str, str]:
     c = outcome.config
     y = c.options["response"]
@@ -550,25 +642,12 @@ def _plots(outcome: CalibrationOutcome, pile_dir: Path) -> dict[str, str]:
         p.line([v, v], [-0.5, len(e) - 0.5], color="#333", width=1, dash=dash)
     p.text(lim, len(e) - 0.55, f"t limit {lim:.2f}", size=9)
     plots["pareto"] = p.svg()
-    # ascent path
-    path = outcome.ascent.path
-    ys = path["mean"].to_numpy(float)
-    lo_y, hi_y = min(ys.min(), target) - 2, max(ys.max(), target) + 2
-    p = _Plot((0.5, len(path) + 0.5), (lo_y, hi_y), title=f"Steepest {outcome.direction}: pile angle along the path",
-              x_label="step", y_label=f"{y}")
-    p.hband(target - 1, target + 1)
-    p.line([0.5, len(path) + 0.5], [target, target], color="#2ca02c", dash="5 3")
-    p.line(path["step"], ys)
-    moving = [m for m in outcome.moving if m in path.columns]
-    p.dots(path["step"], ys, title=[", ".join(f"{m}={r[m]:g}" for m in moving) + f": {r['mean']:.2f} deg"
-                                    for _, r in path.iterrows()])
-    fs = {r.name: r for r in c.factors.itertuples()}
-    for _, r in path.iterrows():
-        inside = all(fs[m].low - 1e-12 <= r[m] <= fs[m].high + 1e-12 for m in moving)
-        if not inside:
-            p.text(r["step"], lo_y + 0.5, "out", anchor="middle", size=9, color="#d62728")
-    p.text(0.6, target + 1.2, f"target {target:g} +- 1 deg", size=10, color="#2ca02c")
-    plots["ascent"] = p.svg()
+    # ascent path (and the second leg)
+    plots["ascent"] = _path_plot(outcome.ascent.path, outcome.moving, c.factors, target, y,
+                                 f"Steepest {outcome.direction}: pile angle along the path")
+    if outcome.second_leg is not None:
+        plots["ascent2"] = _path_plot(outcome.second_leg.path, list(outcome.second_leg.region["name"]), c.factors,
+                                      target, y, "Second leg from the path's closest step")
     # response surface: predicted angle over the two factors of largest effect
     region = as_factors(outcome.surface_region)
     coef = outcome.surface.reduced_coefficients
@@ -672,6 +751,9 @@ def _html(outcome: CalibrationOutcome, s: dict, plots: dict[str, str]) -> str:
         "<h2>Screening</h2>", plots.get("pareto", ""), _table_html(outcome.significance),
         _table_html(outcome.screening.anova), _table_html(outcome.screening.runs),
         f"<h2>Steepest {outcome.direction}</h2>", plots.get("ascent", ""), _table_html(outcome.ascent.path),
+        *([] if outcome.second_leg is None else [
+            "<h3>Second leg (the held factors whose screening effects point toward the target)</h3>",
+            plots.get("ascent2", ""), _table_html(outcome.second_leg.path)]),
         "<h2>Response surface</h2>", plots.get("surface", ""), "<h3>Reduced model (ANOVA, Type III)</h3>",
         _table_html(outcome.surface.reduced_anova), _table_html(outcome.surface.reduced_statistics),
         _table_html(outcome.surface.reduced_actual_coefficients), "<h3>Runs</h3>", _table_html(outcome.surface.runs),
@@ -714,6 +796,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--extend-by", type=int, help="steps added per extension of the path")
     parser.add_argument("--max-moving", type=int, help="most factors carried into the ascent (paper: 3)")
     parser.add_argument("--moving", help="comma-separated factors to move (default: the significant ones)")
+    parser.add_argument("--no-second-leg", dest="second_leg", action="store_false", default=None,
+                        help="where the path cannot reach the target, stop there instead of moving the held "
+                             "factors whose effects point toward it from its closest step")
     parser.add_argument("--factors", help="comma-separated subset of the config's factors to screen, e.g. B,E")
     parser.add_argument("--factor", action="append", default=[], metavar="NAME=PAIR.PARAM:LOW:HIGH",
                         help="add or replace a factor, e.g. B=seed-seed.rolling_friction:0.05:0.3 (repeatable)")
@@ -747,7 +832,7 @@ def _pairs(items: list[str], what: str) -> list[tuple[str, str]]:
 def overrides_from_args(args) -> dict:
     cal: dict = {}
     for key in ("replicates", "verification_replicates", "n_steps", "max_steps", "extend_by", "max_moving", "alpha",
-                "pb_runs", "rule", "seed", "rolling"):
+                "pb_runs", "rule", "seed", "rolling", "second_leg"):
         value = getattr(args, key, None)
         if value is not None:
             cal[key] = value

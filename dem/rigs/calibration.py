@@ -379,7 +379,7 @@ class CalibrationConfig:
 
 OPTION_DEFAULTS = {"alpha": 0.05, "replicates": 1, "verification_replicates": 3, "n_steps": 5, "max_steps": 24,
                    "extend_by": 2, "max_moving": 3, "rule": "nearest_centre", "seed": 0, "pb_runs": None,
-                   "response": "angle_of_repose_deg", "moving": None}
+                   "response": "angle_of_repose_deg", "moving": None, "second_leg": True}
 
 
 def _merge(base: dict, over: dict) -> dict:
@@ -638,6 +638,8 @@ def load_calibration_config(component: str, config_path: str | Path | None = Non
         options[k] = _plain(cal.get(k, default))
     for k in ("replicates", "verification_replicates", "n_steps", "max_steps", "extend_by", "max_moving", "seed"):
         options[k] = int(options[k])
+    if not isinstance(options["second_leg"], bool):
+        raise ValueError(f"second_leg must be true or false, got {options['second_leg']!r}")
     if options["pb_runs"] is not None:
         options["pb_runs"] = int(options["pb_runs"])
     if options["n_steps"] < 2 or options["max_steps"] < options["n_steps"] or options["extend_by"] < 1:
@@ -650,7 +652,8 @@ def load_calibration_config(component: str, config_path: str | Path | None = Non
     unknown = sorted(set(gsec) - known)
     if unknown:
         raise ValueError(f"[geometry] has unknown fields {unknown}; known: {sorted(known)}")
-    geometry = replace(geometry, **{k: float(v) for k, v in gsec.items()})
+    # a switch stays a bool (a float 1.0 would change the rig's fingerprint and its meaning)
+    geometry = replace(geometry, **{k: v if isinstance(v, bool) else float(v) for k, v in gsec.items()})
     fixed = []
     for key, value in raw.get("fixed", {}).items():
         a, b, parameter = parse_pair_parameter(key)
