@@ -21,8 +21,8 @@ from dem.effects import EFFECTS
 from dem.materials import DEFAULT_MATERIAL_CARD, load_card_table
 from dem.rigs import battery
 from dem.rigs.calibration import PHYSICAL_LIMITS
-from dem.rigs.twin import (DEFAULT_STRENGTHS, BatterySimulator, candidate_effects, component_parameters,
-                           twin_measurement)
+from dem.rigs.twin import (DEFAULT_STRENGTHS, TWIN_RANGES, BatterySimulator, candidate_effects,
+                           component_parameters, twin_measurement)
 from doe.diagnosis import (Candidate, Diagnosis, Parameter, Surrogate, build_surrogate, diagnose, evaluate,
                            range_rows, read_measured, surrogate_points)
 from doe.runstore import RunStore, run_key, utc_now
@@ -210,9 +210,9 @@ class _TwinJob:
 
 
 def draw_cases(lab: GapLab, n_cases: int, seed: int = 0) -> list[dict]:
-    """Cases over every candidate effect (strength drawn between 0.5 and 1.25 of the largest
-    simulated one), null cases and out-of-library cases (an effect withheld from the library,
-    or two effects at once), each with true parameters drawn inside the measured ranges."""
+    """Cases over every candidate effect (strength drawn uniformly in its TWIN_RANGES, a switch
+    at its simulated value), null cases and out-of-library cases (an effect withheld from the
+    library, or two effects at once), each with true parameters drawn inside the measured ranges."""
     rng = np.random.default_rng(seed)
     names = [c.name for c in lab.candidates()]
     cands = {c.name: c for c in lab.candidates()}
@@ -232,8 +232,9 @@ def draw_cases(lab: GapLab, n_cases: int, seed: int = 0) -> list[dict]:
             c = cands[name]
             if c.discrete:
                 return c.strengths[0]
-            far = max(c.strengths, key=lambda s: abs(s - c.off))
-            return float(c.off + rng.uniform(0.5, 1.25) * (far - c.off))
+            if name not in TWIN_RANGES:
+                raise ValueError(f"effect {name} has no twin strength range in dem.rigs.twin.TWIN_RANGES")
+            return float(rng.uniform(*TWIN_RANGES[name]))
 
         if kind == "effect":
             name = names[(i // 5 * 3 + i % 5) % len(names)]

@@ -12,7 +12,8 @@ of the battery is linear in the parameters and additive in one effect's strength
 
 J from one-sided finite differences with common random numbers (the same DEM seed as one of
 the centre's replicates), d_k through the DEM runs at the effect's strengths (exact at them,
-quadratic in between). Each response has a DEM-noise sd from the centre's replicates.
+quadratic in between, with a leave-one-out sd of that interpolation). Each response has a
+DEM-noise sd from the centre's replicates.
 The measured ranges of the contact parameters (Tables 2-5) are data too: a pseudo-response
 "measured_range.<parameter>" = theta_j, with the range read as a 95% interval (sd = half width / 2).
 
@@ -32,6 +33,9 @@ The measured ranges of the contact parameters (Tables 2-5) are data too: a pseud
    e.g. air drag in the free-fall time, so it is not used.)
    Candidates within 2 of the best score are ties, with the battery response that separates
    them most; "unexplained" when no candidate beats the baseline or the refit still fails the gate.
+   That gate (chi-square of every measured row at the refit point, alpha / 2) includes the
+   surrogate's own interpolation error along the effect's curve at the refit strength,
+   estimated by leave-one-out on the strength grid (EffectCurve); the fit and the score do not.
 4. How far: RMS of held-out z before (baseline calibrated on the calibration tests) and after
    (the effect at its refit strength, the baseline parameters again calibrated on the
    calibration tests only, held-out rows predicted), and the fraction it shrinks, over all
@@ -103,30 +107,77 @@ class Candidate:
 # --------------------------------------------------------------------------------------------
 # the surrogate
 # --------------------------------------------------------------------------------------------
+def _interpolate(s: np.ndarray, d: np.ndarray, phi: float) -> np.ndarray:
+    """The curve's rule between nodes s (off first, delta d): linear through the off value with
+    one simulated strength, else a quadratic through the three nodes nearest phi (Lagrange),
+    on either side of it."""
+    if len(s) == 2:
+        return d[1] * (phi - s[0]) / (s[1] - s[0])
+    idx = np.argsort(np.abs(s - phi))[:3]
+    xs, ys = s[idx], d[idx]
+    out = np.zeros(d.shape[1])
+    for a in range(3):
+        w = 1.0
+        for b in range(3):
+            if b != a:
+                w *= (phi - xs[b]) / (xs[a] - xs[b])
+        out += w * ys[a]
+    return out
+
+
 @dataclass
 class EffectCurve:
+    """An effect's response change along its strength: exact at the simulated strengths,
+    interpolated in between (`_interpolate`), with the interpolation's own error estimated by
+    leave-one-out on the strength grid.
+
+    Leave-one-out: each simulated strength k (the off value is exact, delta 0, and never left
+    out) is predicted by the same rule from the others, error loo_error[k] per response. A
+    dropped node is interpolated across twice the grid's spacing, so for a smooth curve this
+    over-estimates the error between the nodes actually used (a conservative bound); for a
+    curve that jumps between two strengths it is what keeps the surrogate honest, since the
+    quadratic through the nodes knows nothing of the jump."""
+
     off: float
-    strengths: np.ndarray   # (m,) including off first
+    strengths: np.ndarray   # (m,) the off value first, then the simulated strengths by distance from it
     delta: np.ndarray       # (m, n_keys): response change from the baseline, 0 at off
+    loo_error: np.ndarray = field(init=False, repr=False)  # (m, n_keys): row 0 (off) is 0
+
+    def __post_init__(self):
+        # from delta, so pseudo-responses padded with zeros (Surrogate.with_ranges) get 0 too
+        s, d = np.asarray(self.strengths, dtype=float), np.asarray(self.delta, dtype=float)
+        self.loo_error = np.zeros_like(d)
+        if len(s) > 2:
+            for k in range(1, len(s)):
+                keep = np.arange(len(s)) != k
+                self.loo_error[k] = _interpolate(s[keep], d[keep], s[k]) - d[k]
+
+    @property
+    def loo_available(self) -> bool:
+        """False with one simulated strength: nothing to leave out, interpolation_sd is 0."""
+        return len(self.strengths) > 2
+
+    def _hit(self, phi: float) -> np.ndarray:
+        return np.flatnonzero(np.isclose(self.strengths, phi, rtol=0, atol=1e-12 * max(1.0, abs(phi))))
 
     def __call__(self, phi: float) -> np.ndarray:
-        s, d = self.strengths, self.delta
-        hit = np.flatnonzero(np.isclose(s, phi, rtol=0, atol=1e-12 * max(1.0, abs(phi))))
+        hit = self._hit(phi)
         if hit.size:
-            return d[hit[0]]
-        if len(s) == 2:  # one simulated strength: linear through the off value
-            return d[1] * (phi - s[0]) / (s[1] - s[0])
-        # quadratic through the three nearest points (Lagrange), on either side of phi
-        idx = np.argsort(np.abs(s - phi))[:3]
-        xs, ys = s[idx], d[idx]
-        out = np.zeros(d.shape[1])
-        for a in range(3):
-            w = 1.0
-            for b in range(3):
-                if b != a:
-                    w *= (phi - xs[b]) / (xs[a] - xs[b])
-            out += w * ys[a]
-        return out
+            return self.delta[hit[0]]
+        return _interpolate(self.strengths, self.delta, phi)
+
+    def interpolation_sd(self, phi: float) -> np.ndarray:
+        """Per response, the sd of the curve's interpolation error at phi: 0 at a simulated
+        strength; inside the simulated span the RMS of the interior nodes' leave-one-out errors
+        (interior: neither off nor the farthest); beyond it the farthest node's, which is
+        itself an extrapolation from the others."""
+        e = self.loo_error
+        if not self.loo_available or self._hit(phi).size:
+            return np.zeros(e.shape[1])
+        s = self.strengths
+        if s.min() <= phi <= s.max():  # with loo_available there is at least one interior node
+            return np.sqrt(np.mean(e[1:-1] ** 2, axis=0))
+        return np.abs(e[-1])
 
 
 @dataclass
@@ -165,6 +216,14 @@ class Surrogate:
         # a response at a rig's limit stays there (an incline that reached its 90 deg stop), where
         # the linear and quadratic terms would carry it past
         return y if self.bounds is None else np.clip(y, self.bounds[:, 0], self.bounds[:, 1])
+
+    def interpolation_sd(self, effect: str, strength: float) -> np.ndarray:
+        """Per response, the sd of the effect curve's interpolation error at `strength`
+        (EffectCurve.interpolation_sd); 0 for a switch, which is read only at its simulated values."""
+        c = self.candidates.get(effect)
+        if c is not None and c.discrete:
+            return np.zeros(len(self.keys))
+        return self.effects[effect].interpolation_sd(strength)
 
     def to_frame(self) -> pd.DataFrame:
         out = pd.DataFrame({"key": self.keys, "centre": self.y0, "dem_sd": self.noise_sd})
@@ -376,6 +435,13 @@ class Problem:
                         for f in fits])
         return fits[int(np.argmin(chi))], grid, chi
 
+    def chi2(self, fit: Fit, mask: np.ndarray, extra_var: np.ndarray | float = 0.0) -> float:
+        """Chi-square of the rows in `mask` at a fit's point, with `extra_var` added to each
+        row's variance (0: the fit's own chi2)."""
+        J, offset = self._design(fit.effect, fit.strength)
+        r = self.y[mask] - offset[mask] - J[mask] @ (fit.theta - self.sur.theta0)
+        return float(np.sum(r**2 / (self.var[mask] + extra_var)))
+
     def predict(self, fit: Fit, mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Mean and variance (parameter + measurement + surrogate noise) at the rows in `mask`."""
         J, offset = self._design(fit.effect, fit.strength)
@@ -513,6 +579,11 @@ def diagnose(surrogate: Surrogate, measured: pd.DataFrame, calibration_tests: It
         fit_k, grid, chi = prob.fit_effect(everything, name)
         fits[name] = fit_k
         refit_dof = fit_k.dof - 1.0  # the strength is one more fitted number (a switch is one choice)
+        # the gate, not the fit or the score, also counts the surrogate's interpolation error
+        # at the refit strength: a larger variance in the score would favour the effects whose
+        # curves are known worst
+        sd_int = prob.sur.interpolation_sd(name, fit_k.strength)[prob.rows]
+        gate_chi2 = prob.chi2(fit_k, everything, sd_int**2)
         inside = grid[chi <= chi.min() + PROFILE_CHI2]
         # strength fixed at the refit, theta calibrated on the calibration tests only: the
         # held-out rows are then predicted, not fitted, by the baseline parameters
@@ -526,8 +597,9 @@ def diagnose(surrogate: Surrogate, measured: pd.DataFrame, calibration_tests: It
                      "at_grid_edge": bool(len(grid) > 2 and fit_k.strength == grid[-1]),
                      "explained_share": _signature_share(prob, name, resid_w),
                      "held_out_rms_z": float(np.sqrt(np.mean(z_k[held] ** 2))),
-                     "refit_chi2": fit_k.chi2, "refit_dof": refit_dof,
-                     "refit_p": float(stats.chi2.sf(fit_k.chi2, max(refit_dof, 1.0)))})
+                     "refit_chi2": fit_k.chi2, "gate_chi2": gate_chi2, "refit_dof": refit_dof,
+                     "refit_p": float(stats.chi2.sf(gate_chi2, max(refit_dof, 1.0))),
+                     "interpolation_rms_sd": float(np.sqrt(np.mean(sd_int**2)))})
     ranking = pd.DataFrame(rows).sort_values("score", ascending=False).reset_index(drop=True) if rows else \
         pd.DataFrame(columns=["effect", "score"])
     rms_before = float(np.sqrt(np.mean(z_base[held] ** 2)))

@@ -11,8 +11,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from doe.diagnosis import (Candidate, Parameter, build_surrogate, called_label, diagnose, noisy_measurement,
-                           range_rows, read_measured, surrogate_points)
+from scipy import stats
+
+from doe.diagnosis import (Candidate, EffectCurve, Parameter, build_surrogate, called_label, diagnose,
+                           noisy_measurement, range_rows, read_measured, surrogate_points)
 
 KEYS = ["incline.slide", "incline.roll", "aor.angle", "aor.slow", "rebound.h1", "rebound.h2", "rebound.h3",
         "free_fall.time", "discharge.rate", "density.rho"]
@@ -129,3 +131,133 @@ def test_a_response_at_its_rigs_limit_is_not_predicted_past_it():
     ranged = bounded.with_ranges()  # the measured range of mu_s appended as a pseudo-response, unbounded
     assert ranged.keys[-1] == "measured_range.mu_s" and ranged.bounds.shape == (3, 2)
     assert ranged.predict(theta, "cohesion", 3.0)[0] == 90.0
+
+
+# --------------------------------------------------------------------------------------------
+# the surrogate's interpolation error along an effect's curve (leave-one-out on its strengths)
+# --------------------------------------------------------------------------------------------
+def curve(nodes, f):
+    s = np.array(nodes, dtype=float)
+    return EffectCurve(s[0], s, np.array([f(x) for x in s]))
+
+
+def test_leave_one_out_is_exact_on_a_quadratic_curve():
+    # three responses quadratic in phi (one flat): every node left out is predicted exactly by
+    # the quadratic through three of the others, so only rounding is left (values O(10): 1e-9 is
+    # six orders above double precision and far below any response's sd)
+    c = curve([0.0, 1.0, 2.0, 3.5, 5.0], lambda x: [2 * x - 0.3 * x * x, 0.0, 1.5 * x * x])
+    assert c.loo_available
+    for phi in (0.5, 1.7, 4.2, 6.0):  # inside the span and beyond it
+        assert np.all(c.interpolation_sd(phi) < 1e-9)
+    for phi in c.strengths:
+        assert np.all(c.interpolation_sd(phi) == 0.0)
+    # with one strength less than the quadratic needs (off + two), the node left out is
+    # interpolated linearly: for phi^2 at 0, 1, 2 node 1 reads (0 + 4) / 2 = 2 (error 1) and
+    # node 2 reads 2 x 1 = 2 (error -2), the conservative bound of a smooth curve
+    c3 = curve([0.0, 1.0, 2.0], lambda x: [x * x])
+    assert c3.interpolation_sd(1.5) == pytest.approx([1.0], abs=1e-12)
+    assert c3.interpolation_sd(2.5) == pytest.approx([2.0], abs=1e-12)
+
+
+def test_leave_one_out_keeps_a_jump_between_two_strengths_visible():
+    # a unit step between the nodes 1 and 2 (nodes 0..3). Left out, each node is read from the
+    # quadratic through the other three (Lagrange):
+    #   node 1 from (0, 0), (2, 1), (3, 1): weights 1/3, 1, -1/3 -> 2/3, error +2/3
+    #   node 2 from (0, 0), (1, 0), (3, 1): weight of node 3 is 1/3 -> 1/3, error -2/3
+    #   node 3 from (0, 0), (1, 0), (2, 1): weight of node 2 is 3 -> 3, error +2
+    # so inside the span the sd is the RMS of the interior errors, 2/3 of the jump, and beyond
+    # the farthest node its own extrapolation error, 2 (exact fractions: 1e-12 is rounding only)
+    c = curve([0.0, 1.0, 2.0, 3.0], lambda x: [float(x >= 1.5), 0.0])
+    assert c.loo_error[:, 0] == pytest.approx([0.0, 2 / 3, -2 / 3, 2.0], abs=1e-12)
+    for phi in (0.4, 1.5, 2.9):
+        assert c.interpolation_sd(phi) == pytest.approx([2 / 3, 0.0], abs=1e-12)
+    assert c.interpolation_sd(3.0) == pytest.approx([0.0, 0.0])  # a simulated strength is exact
+    # beyond the farthest node: the extrapolation error, estimated by an extrapolation
+    assert c.interpolation_sd(3.75) == pytest.approx([2.0, 0.0], abs=1e-12)
+
+
+def test_no_leave_one_out_with_one_strength_nor_for_a_switch_nor_a_measured_range():
+    one = curve([0.0, 1.0], lambda x: [3 * x])
+    assert not one.loo_available and np.all(one.interpolation_sd(0.5) == 0.0)
+    keys, params = ["incline.slide", "rebound.h1"], PARAMS[:1]
+    cands = [Candidate("jumpy", 0.0, (1.0, 2.0, 3.0)), Candidate("switch", 0.0, (1.0, 2.0), discrete=True)]
+    pts = surrogate_points(params, cands, seeds=(0, 1))
+    results = [{"incline.slide": 30.0 + 10.0 * (p["strength"] >= 1.5), "rebound.h1": 0.2} for p in pts]
+    sur = build_surrogate(keys, params, cands, results, seeds=(0, 1))
+    assert sur.interpolation_sd("jumpy", 1.2)[0] > 0 and np.all(sur.interpolation_sd("switch", 1.5) == 0.0)
+    ranged = sur.with_ranges()  # the range pseudo-response has no curve to interpolate
+    assert ranged.keys[-1] == "measured_range.mu_s"
+    assert ranged.interpolation_sd("jumpy", 1.2)[-1] == 0.0
+    assert ranged.interpolation_sd("jumpy", 1.2)[0] == sur.interpolation_sd("jumpy", 1.2)[0]
+
+
+# A library with an effect whose curve jumps between two simulated strengths: "bridges" adds
+# 10 deg / unit to the angle and 1500 kg/m3 / unit to the density (150 sd per unit: the smooth
+# responses pin its strength) and drops the discharge by JUMP g/s once the strength passes 1.25
+# (a pile turning into a column). The surrogate, simulated at 1, 2, 3, reads the twin at 1.375
+# from the quadratic through 0, 1, 2: 0.26 JUMP where the truth is JUMP, a 6 sd miss its refit
+# cannot remove. "clumping" has the same smooth part, its jump in the highest rebound instead.
+JUMP = 5.0
+JUMPY = [Candidate("bridges", 0.0, (1.0, 2.0, 3.0)), Candidate("clumping", 0.0, (1.0, 2.0, 3.0))]
+
+
+def truth_jumpy(theta, effect=None, s=0.0, seed=0):
+    y = truth(theta, effect, s, seed)
+    if effect in ("bridges", "clumping"):
+        y["aor.angle"] += 10.0 * s
+        y["density.rho"] += 1500.0 * s
+    if effect == "bridges":
+        y["discharge.rate"] -= JUMP * (s >= 1.25)
+    if effect == "clumping":
+        y["rebound.h3"] -= 0.1 * (s >= 1.25)
+    return y
+
+
+def test_a_jump_in_the_true_effects_curve_is_explained_and_a_wrong_effect_still_is_not():
+    cands = CANDS + JUMPY
+    pts = surrogate_points(PARAMS, cands, seeds=(0, 1, 2))
+    sur = build_surrogate(KEYS, PARAMS, cands, [truth_jumpy(p["theta"], p["effect"] or None, p["strength"], p["seed"])
+                                                for p in pts], seeds=(0, 1, 2))
+    # the twin's strength lies on the profile grid (0 to 3.75 in steps of 1/16), so the refit
+    # can sit at the truth and what is left is the surrogate's own miss
+    assert 1.375 in sur.candidates["bridges"].grid()
+    alpha, explained, withheld = 0.01, [], []
+    for s in range(10):
+        y = truth_jumpy(TRUE_THETA, "bridges", 1.375, 1000 + s)
+        rows = [{"test": k.split(".")[0], "component": "seed", "response": k.split(".")[1], "value": v,
+                 "sd": REAL_SD[k]} for k, v in noisy_measurement(y, REAL_SD, np.random.default_rng(s)).items()]
+        m = read_measured(pd.concat([pd.DataFrame(rows), range_rows(PARAMS, "seed")], ignore_index=True))
+        d = diagnose(sur, m, CAL, alpha=alpha)
+        top = d.ranking.iloc[0]
+        assert top.effect == "bridges"
+        # without the interpolation term the refit fails the gate in every case (the 6 sd miss
+        # alone adds ~40 to a chi-square on 9 dof: p below 1e-4)
+        assert stats.chi2.sf(top.refit_chi2, top.refit_dof) < alpha / 2
+        # the term: the RMS of the interior leave-one-out errors, 2/3 JUMP on the discharge
+        # (test above), over the 13 measured rows
+        assert top.interpolation_rms_sd == pytest.approx(2 / 3 * JUMP / np.sqrt(13), rel=1e-6)
+        assert top.gate_chi2 < top.refit_chi2
+        explained.append(d.verdict)
+        # withheld: "clumping" mimics the smooth part and ranks first, but its own interpolation
+        # error is in the rebound, not in the discharge it misses: the gate keeps its teeth
+        w = diagnose(sur, m, CAL, candidates=["cohesion", "visco", "drag", "typec", "clumping"], alpha=alpha)
+        assert w.ranking.iloc[0].effect == "clumping" and w.ranking.iloc[0].score > 0
+        withheld.append(w.verdict)
+    # with the term (conservative) the gate fails a right answer at most about alpha / 2 of the
+    # time: 2 or more in 10 then has probability < 0.2% (binomial)
+    assert explained.count("explained by bridges") >= 9, explained
+    assert withheld.count("unexplained") == 10, withheld
+
+
+def test_twins_are_drawn_inside_the_simulated_strengths():
+    # a drawn twin is interpolated, never extrapolated, and its range starts off the baseline
+    from dem.effects import EFFECTS
+    from dem.rigs.twin import DEFAULT_STRENGTHS, TWIN_RANGES
+
+    for name, strengths in DEFAULT_STRENGTHS.items():
+        if name == "rolling_type_c":  # a switch, drawn at its one value
+            assert name not in TWIN_RANGES
+            continue
+        lo, hi = TWIN_RANGES[name]
+        span = sorted([EFFECTS[name].off, *strengths])
+        assert lo < hi and span[0] <= lo and hi <= span[-1] and EFFECTS[name].off not in (lo, hi), name

@@ -8,6 +8,8 @@
   particle-steel static friction, rolling friction, restitution) with the paper's calibrated
   values as the centre and Tables 2-5's measured ranges.
 * `DEFAULT_STRENGTHS`: the strengths at which each candidate effect's signature is simulated.
+* `TWIN_RANGES`: the strengths the blind benchmark's twins are drawn from (app/gap.py), inside
+  the simulated ones so that no drawn twin needs the surrogate to extrapolate.
 * `twin_measurement`: a "real" material with an effect switched on, measured by the battery
   with a lab's replicate noise; the truth is returned separately (the diagnosis never sees it).
 
@@ -30,18 +32,33 @@ from dem.rigs import battery
 # of Tables 2-5 for the seed (static 0.48-0.72, rolling 0.01-0.07, restitution 0.38-0.48).
 PARAMETER_STEPS = {"static_friction": 0.05, "rolling_friction": 0.01, "restitution": 0.02}
 
+# Strengths twins are drawn from (low, high), per continuous effect: what millet could plausibly
+# show (dem/effects.py gives each effect's unit). The first blind benchmarks drew off + 0.5 to
+# 1.25 x (largest simulated strength - off); these are those ranges, fixed here so that adding
+# simulated strengths no longer moves them. soft_clusters (off 1.0, simulated 0.3 and 0.1) would
+# have been drawn down to -0.125, below any modulus: its range is set by hand inside (0, 1).
+TWIN_RANGES = {
+    "cohesion": (2.5e4, 6.25e4),
+    "polydispersity": (0.075, 0.1875),
+    "elongation": (1.25, 1.625),
+    "viscoelastic": (7.5e-6, 1.875e-5),
+    "air_drag": (0.5, 1.25),
+    "soft_clusters": (0.1, 0.55),
+}
+
 # Strengths at which each effect's signature is simulated (the response is quadratic through the
-# nearest three points, with the off value, and beyond them up to 1.25 x the largest). Chosen to span what
-# millet could plausibly show (dem/effects.py gives each effect's unit).
+# nearest three points, with the off value; the diagnosis' profile extrapolates up to 1.25 x the
+# largest). Each reaches the top of its TWIN_RANGES, so a drawn twin is always interpolated.
 DEFAULT_STRENGTHS = {
-    # three points: the incline reading saturates at its 90 deg stop near 4e4 (a quadratic
-    # through two points missed it: the first blind benchmark called every cohesion twin unexplained)
-    "cohesion": (1.0e4, 2.5e4, 5.0e4),
-    "polydispersity": (0.05, 0.15),
-    "elongation": (1.2, 1.5),
+    # more points: the incline reading saturates at its 90 deg stop near 4e4 and the pile turns
+    # from a heap into a standing column between 1e4 and 2e4 (a quadratic through two points
+    # missed the first: the first blind benchmark called every cohesion twin unexplained)
+    "cohesion": (1.0e4, 2.5e4, 4.0e4, 5.0e4, 6.25e4),
+    "polydispersity": (0.05, 0.15, 0.1875),
+    "elongation": (1.2, 1.5, 1.625),
     "rolling_type_c": (1.0,),
-    "viscoelastic": (5.0e-6, 1.5e-5),
-    "air_drag": (0.5, 1.0),
+    "viscoelastic": (5.0e-6, 1.5e-5, 1.875e-5),
+    "air_drag": (0.5, 1.0, 1.25),
     "soft_clusters": (0.3, 0.1),
 }
 # Effects that do nothing to a component's battery (soft_clusters changes only the cluster card).
