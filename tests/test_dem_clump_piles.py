@@ -46,4 +46,7 @@ def test_stalk_and_mixture_pours_come_to_rest_on_the_plate(component, one_thread
     result, pour = poured_pile(component)
     if component == "mixture":
         assert {k.split("/")[0] for k in pour.keys} == {"seed", "cluster", "stalk"}
+        # every sphere carries its material's name (what a viewer colours a snapshot by)
+        per_particle = [k.split("/")[0] for k in pour.keys for _ in pour.templates[k].radii_m]
+        assert sorted(result.sphere_materials) == sorted(per_particle)
     assert len(result.angles_by_side_deg) == 8 and math.isfinite(result.pile_height_m)

@@ -182,6 +182,28 @@ def test_a_calibration_pile_is_shown_from_its_snapshot(lab, tmp_path):
     lab.cal_pile_folder.value = ""
 
 
+def test_a_mixture_pile_is_drawn_in_its_materials_colours(lab, tmp_path):
+    from app.gui.pile_view import MATERIAL_COLOURS
+    from dem.measure import measure_pile_angle
+    from dem.rigs.calibration import read_snapshot, write_snapshot
+    from dem.synthetic_piles import carved_cone
+    x = carved_cone(25.0, 6.0, 2)
+    r = np.full(len(x), 0.75e-3)
+    names = np.where(np.arange(len(x)) % 3 == 0, "cluster", np.where(np.arange(len(x)) % 3 == 1, "stalk", "seed"))
+    write_snapshot(tmp_path, 13, {"B": 0.05}, x, r, measure_pile_angle(x, r), names)
+    snap = read_snapshot(tmp_path / "pile_13.npz")
+    on_base = x[:, 2] > -r  # the reader drops spill below the base, and the names with it
+    assert list(snap.materials) == list(names[on_base])
+    lab.cal_pile_folder.value = str(tmp_path)
+    lab.show_calibration_pile(13)
+    colours = lab.pile_scene.bodies._colours
+    assert colours is not None and len(colours) == len(snap.radii_m)
+    for name in ("seed", "cluster", "stalk"):
+        assert (colours[snap.materials == name] == MATERIAL_COLOURS[name]).all()
+    lab.rec_live.value = True
+    lab.cal_pile_folder.value = ""
+
+
 def test_the_session_pile_folder_goes_when_the_lab_stops():
     lab = start_lab(port=0, light_rendering=True)
     try:

@@ -706,7 +706,7 @@ class ReposeLab:
         self.replay_mode = True  # the live run's frames stay off the scene until 'Back to live'
         self.rec_live.disabled = False
         with self.server.atomic():
-            self.pile_scene.show_spheres(snap.positions_m, snap.radii_m)
+            self.pile_scene.show_spheres(snap.positions_m, snap.radii_m, snap.materials)
             # labelled with the flank fit, or the chord where no side is read; no 'paper measured'
             # beside it: a calibration pile may be of another component than the card's seed
             angle = snap.pile.angle_deg if np.isfinite(snap.pile.angle_deg) else snap.pile.chord_angle_deg

@@ -138,12 +138,16 @@ class PileScene:
         self.bodies.show(frame.positions_m, frame.radii_m, frame.orientations_wxyz, colours)
         self.shown_seq = frame.seq
 
-    def show_spheres(self, positions_m: np.ndarray, radii_m: np.ndarray) -> None:
-        """A finished pile as its spheres (a clump's component spheres each), without the rig's
-        cylinder (call inside server.atomic())."""
+    def show_spheres(self, positions_m: np.ndarray, radii_m: np.ndarray, materials: np.ndarray | None = None) -> None:
+        """A finished pile as its spheres (a clump's component spheres each), coloured by material
+        name where `materials` gives one per sphere, without the rig's cylinder (call inside
+        server.atomic())."""
         if self.cylinder is not None:
             self.cylinder.visible = False
-        self.bodies.show(np.asarray(positions_m, np.float32), np.asarray(radii_m, np.float32))
+        colours = None
+        if materials is not None:
+            colours = np.array([MATERIAL_COLOURS.get(str(n), SEED_COLOUR) for n in materials], dtype=np.uint8)
+        self.bodies.show(np.asarray(positions_m, np.float32), np.asarray(radii_m, np.float32), colours=colours)
         self.shown_seq = -1  # the live run's next frame replaces it
 
     def show_generatrices(self, sides: list[Generatrix], angle_deg: float, measured_deg: float | None) -> None:

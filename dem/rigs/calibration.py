@@ -257,7 +257,8 @@ class PileSimulator:
                 "dt_fraction": float(dt_fraction),
             })
             if self.snapshot_dir:
-                write_snapshot(self.snapshot_dir, seed, values, result.positions_m, result.radii_m, result.pile)
+                write_snapshot(self.snapshot_dir, seed, values, result.positions_m, result.radii_m, result.pile,
+                               result.sphere_materials)
         return pd.DataFrame(out, index=runs.index)
 
 
@@ -293,16 +294,19 @@ class PileSnapshot:
     positions_m: np.ndarray  # sphere centres (component spheres of clumps), the base's spill removed
     radii_m: np.ndarray
     pile: PileAngle
+    materials: np.ndarray | None = None  # material name per sphere (None in snapshots older than it)
 
 
 def write_snapshot(folder, seed: int, values: Mapping[str, float], positions_m: np.ndarray, radii_m: np.ndarray,
-                   pile: PileAngle) -> Path:
-    """Save a pile as `folder/pile_<seed>.npz`: every sphere, the factor values, and what the
-    reader needs to read it again the same way (bin width, number of sides)."""
+                   pile: PileAngle, materials: np.ndarray | None = None) -> Path:
+    """Save a pile as `folder/pile_<seed>.npz`: every sphere (with its material name, so a viewer
+    can colour a mixture), the factor values, and what the reader needs to read it again the
+    same way (bin width, number of sides)."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / f"pile_{int(seed)}.npz"
-    np.savez_compressed(path, positions_m=positions_m, radii_m=radii_m, angle_deg=pile.angle_deg,
+    extra = {} if materials is None else {"materials": np.asarray(materials, dtype=str)}
+    np.savez_compressed(path, positions_m=positions_m, radii_m=radii_m, angle_deg=pile.angle_deg, **extra,
                         angles_by_side_deg=np.array(pile.angles_by_side_deg, float), toe_radius_m=pile.toe_radius_m,
                         values=json.dumps(dict(values)), bin_m=pile.bin_m, n_sides=len(pile.angles_by_side_deg))
     return path
@@ -320,11 +324,13 @@ def read_snapshot(path) -> PileSnapshot:
             bin_m = float(d["bin_m"]) if "bin_m" in d else None
             n_sides = int(d["n_sides"]) if "n_sides" in d else 8
             values = json.loads(str(d["values"])) if "values" in d else {}
+            materials = d["materials"] if "materials" in d else None
     except (OSError, KeyError, IndexError, ValueError) as e:
         raise ValueError(f"{path}: not a pile snapshot written by a calibration (pile_<seed>.npz): {e}") from e
     on_base = x[:, 2] > -r
     x, r = x[on_base], r[on_base]
-    return PileSnapshot(seed, values, x, r, measure_pile_angle(x, r, bin_m=bin_m, n_sides=n_sides))
+    materials = None if materials is None or len(materials) != len(on_base) else materials[on_base]
+    return PileSnapshot(seed, values, x, r, measure_pile_angle(x, r, bin_m=bin_m, n_sides=n_sides), materials)
 
 
 def reread_snapshot(path) -> tuple[int, dict[str, float]]:

@@ -90,9 +90,10 @@ class PileResult:
     pile: PileAngle = field(repr=False, default=None)
     positions_m: np.ndarray = field(repr=False, default=None)
     radii_m: np.ndarray = field(repr=False, default=None)
+    sphere_materials: np.ndarray = field(repr=False, default=None)  # material name of each sphere
 
     def to_json(self) -> dict:
-        out = {k: v for k, v in asdict(self).items() if k not in ("pile", "positions_m", "radii_m")}
+        out = {k: v for k, v in asdict(self).items() if k not in ("pile", "positions_m", "radii_m", "sphere_materials")}
         return _finite_or_none(out)
 
 
@@ -382,7 +383,8 @@ class LiftingCylinderTest:
             n_particles=len(self.pour.keys), steps=sim.step_count, sim_time_s=sim.time, wall_time_s=wall, dt_s=sim.dt,
             phase_end_times_s=dict(self.phase_end_times), final_kinetic_energy_j=sim.kinetic_energy(),
             rolling_model=self.model.rolling, seed=self.seed, geometry=asdict(g), pile=pile,
-            positions_m=s.x.copy(), radii_m=s.radius.copy())
+            positions_m=s.x.copy(), radii_m=s.radius.copy(),
+            sphere_materials=np.array([m.name for m in self.materials.materials])[s.material])
 
 
 def run(materials: MaterialSet, model: ContactModel, geometry: LiftingCylinderGeometry, seed: int,
