@@ -309,14 +309,20 @@ def blind_benchmark(lab: GapLab, n_cases: int, seed: int = 0, executor=None, pro
         # the size of the gap the effects open: their signatures (the surrogate's DEM runs) on
         # the held-out responses, in sd of a measurement (real replicate and DEM noise together)
         held = [k for k in real_sd if not (k.split(".")[0] in lab.calibration_tests or k in lab.calibration_tests)]
-        signature = np.zeros(len(sur.keys))
-        for name, value in case["effects"].items():
-            signature += sur.effects[name](value)
-        gap_sd = max((abs(signature[index[k]]) / math.hypot(real_sd[k], sur.noise_sd[index[k]]) for k in held),
-                     default=0.0)
+        def size_sd(signature):
+            return max((abs(signature[index[k]]) / math.hypot(real_sd[k], sur.noise_sd[index[k]]) for k in held),
+                       default=0.0)
+
+        each = {name: sur.effects[name](value) for name, value in case["effects"].items()}
+        gap_sd = size_sd(sum(each.values(), np.zeros(len(sur.keys))))
+        # what makes a case out of library: the withheld effect, or the weaker of two; below
+        # 4 sd the battery cannot see it, and calling the visible effect is what the data allow
+        hidden = [n for n in each if n not in case["library"]] or \
+            ([min(each, key=lambda n: size_sd(each[n]))] if len(each) > 1 else [])
+        hidden_sd = size_sd(each[hidden[0]]) if hidden else None
         truth = case["truth"]
         rows.append({"kind": case["kind"], "truth": truth, "called": called, "effects": case["effects"],
-                     "gap_sd": float(gap_sd), "gap_detected": result.gap_detected,
+                     "gap_sd": float(gap_sd), "out_of_library_sd": hidden_sd, "gap_detected": result.gap_detected,
                      "correct": (called == truth) if case["kind"] == "effect" else
                      (called == "none") if truth == "none" else (called == "unexplained"),
                      "shrink": result.shrink.get("shrink"),
@@ -328,6 +334,7 @@ def blind_benchmark(lab: GapLab, n_cases: int, seed: int = 0, executor=None, pro
     big = eff[eff["gap_sd"] >= 4.0]
     null = df[df["truth"] == "none"]
     ool = df[df["truth"] == "out-of-library"]
+    ool_seen = ool[ool["out_of_library_sd"] >= 4.0]
     right = eff[eff["called"] == eff["truth"]]
     shr = right["shrink"].dropna()
     conf = confusion(df)
@@ -340,6 +347,11 @@ def blind_benchmark(lab: GapLab, n_cases: int, seed: int = 0, executor=None, pro
         "median_shrink_when_right": float(shr.median()) if len(shr) else None,
         "out_of_library_unexplained_rate": float((ool["called"] == "unexplained").mean()) if len(ool) else None,
         "n_out_of_library": int(len(ool)),
+        "out_of_library_unexplained_rate_visible": (float((ool_seen["called"] == "unexplained").mean())
+                                                    if len(ool_seen) else None),
+        "n_out_of_library_visible": int(len(ool_seen)),
+        "out_of_library_sd_definition": "the withheld effect's (or the weaker of two effects') held-out signature, "
+                                        "as gap_sd",
         "confusion": {str(r): {str(c): int(conf.loc[r, c]) for c in conf.columns} for r in conf.index},
         "surrogate_battery_runs": len(surrogate_points(sur.parameters, list(sur.candidates.values()), lab.seeds)),
         "wall_time_surrogate_s": t_sur, "wall_time_twins_s": t_twins,
