@@ -72,3 +72,25 @@ def test_observers_see_read_only_state(longgu31):
     sim.run(50)
     assert seen == [10, 20, 30, 40, 50]
     sim.state.x[0, 0] += 0.0  # writable again outside the callback
+
+
+def test_the_engine_prefers_openmp_to_tbb_for_its_threads(longgu31):
+    # a system TBB made numba pick it, 1.4x slower on 2 threads here (dem/__init__.py); an
+    # explicit NUMBA_THREADING_LAYER(_PRIORITY) from the user still decides
+    import os
+
+    import numba
+
+    import dem  # noqa: F401  (sets the priority on import)
+
+    if "NUMBA_THREADING_LAYER_PRIORITY" in os.environ:
+        pytest.skip("the user's NUMBA_THREADING_LAYER_PRIORITY decides")
+    assert numba.config.THREADING_LAYER_PRIORITY[0] == "omp"
+    if os.environ.get("NUMBA_THREADING_LAYER", "default") != "default":
+        return
+    Simulation(_column(longgu31, n=8), longgu31, ContactModel(), walls=[Plane([0, 0, 0], [0, 0, 1])], threads=1).run(2)
+    try:
+        from numba.np.ufunc import omppool  # noqa: F401
+    except ImportError:
+        return  # no OpenMP in this numba build: the next layer is fine
+    assert numba.threading_layer() == "omp"
