@@ -403,7 +403,8 @@ def run_calibration(config: CalibrationConfig, store: RunStore, executor=None, c
         name=name, config=config, screening=s, ascent=a, surface=rs, optimum=opt, verification=v, values=values,
         roles=roles, flags=flags, comparison=comparison, significance=significance, direction=direction,
         moving=list(a.region["name"]), second_leg=leg, surface_region=region, surface_held=held, notes=notes,
-        wall_time_s=time.perf_counter() - start, run_wall_time_s=run_wall, new_runs=store.count() - before, store_path=str(store.path))
+        wall_time_s=time.perf_counter() - start, run_wall_time_s=run_wall, new_runs=store.count() - before,
+        store_path=str(store.path))
     for n_, t in {"flags": flags, "comparison": comparison, "significance": significance,
                   "surface_region": region, "held": held, "notes": pd.DataFrame({"note": notes})}.items():
         store.put_table(name, n_, t)

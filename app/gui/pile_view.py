@@ -19,6 +19,11 @@ STEEL_COLOUR = (150, 160, 175)
 LINE_COLOUR = (220, 40, 40)
 
 
+def material_colours(names: list[str]) -> np.ndarray:
+    """(len(names), 3) uint8 colours by material name (seed colour for a name without one)."""
+    return np.array([MATERIAL_COLOURS.get(n, SEED_COLOUR) for n in names], dtype=np.uint8).reshape(-1, 3)
+
+
 def template_mesh(centres_m: np.ndarray, radii_m: np.ndarray, subdivisions: int = 1) -> tuple[np.ndarray, np.ndarray]:
     """Vertices and faces of a union of spheres (body frame): one icosphere per sphere."""
     base = trimesh.creation.icosphere(subdivisions=subdivisions, radius=1.0)
@@ -133,8 +138,7 @@ class PileScene:
             self.cylinder.visible = True
         colours = None
         if frame.material is not None and self.material_names and np.any(frame.material != frame.material[0]):
-            table = np.array([MATERIAL_COLOURS.get(n, SEED_COLOUR) for n in self.material_names], dtype=np.uint8)
-            colours = table[frame.material]
+            colours = material_colours(self.material_names)[frame.material]
         self.bodies.show(frame.positions_m, frame.radii_m, frame.orientations_wxyz, colours)
         self.shown_seq = frame.seq
 
@@ -146,7 +150,8 @@ class PileScene:
             self.cylinder.visible = False
         colours = None
         if materials is not None:
-            colours = np.array([MATERIAL_COLOURS.get(str(n), SEED_COLOUR) for n in materials], dtype=np.uint8)
+            names, index = np.unique(np.asarray(materials, dtype=str), return_inverse=True)
+            colours = material_colours(list(names))[index]
         self.bodies.show(np.asarray(positions_m, np.float32), np.asarray(radii_m, np.float32), colours=colours)
         self.shown_seq = -1  # the live run's next frame replaces it
 
