@@ -83,7 +83,7 @@ def test_a_slider_changes_a_parameter_the_engine_uses(lab, page):
     assert wait(lambda: lab.contacts.value("seed", "seed", "static_friction") == pytest.approx(0.58), 20)
     assert wait(lambda: lab.runner.pair_tables_applied >= 1, 20)
     i = lab.contacts.materials.index("seed")
-    assert lab.runner.test.sim.table[i, i, P_MU_S] == pytest.approx(0.58)
+    assert lab.runner.applied_pair_table[i, i, P_MU_S] == pytest.approx(0.58)
     assert float(slider.get_attribute("aria-valuenow")) == pytest.approx(0.58)
     lab.pile_reset.value = True
 

@@ -65,7 +65,7 @@ def test_run_pause_slider_reaches_engine_and_resume(lab):
     assert lab.contacts.value("seed", "seed", "static_friction") == 0.63
     assert wait(lambda: lab.runner.pair_tables_applied >= 1, 10)
     i = lab.contacts.materials.index("seed")
-    assert lab.runner.test.sim.table[i, i, P_MU_S] == 0.63
+    assert lab.runner.applied_pair_table[i, i, P_MU_S] == 0.63
     # a value the engine refuses: notified, slider and set stay as they were
     bad = lab.pair_sliders[("seed", "seed", "restitution")]
     before = len(lab.messages)

@@ -2,6 +2,10 @@
 calibration stages, tables and charts."""
 import io
 import math
+import os
+import signal
+import subprocess
+import sys
 import tomllib
 
 import numpy as np
@@ -143,43 +147,91 @@ def test_mixture_counts_follow_the_fractions():
 
 
 # ---- pile runner ----------------------------------------------------------------------------
-def test_runner_frames_pause_commands_and_stop(longgu31):
+@pytest.mark.parametrize("host", ["thread", "process"])
+def test_runner_frames_pause_commands_and_stop(longgu31, host):
     c = ContactsModel()
-    r = PileRunner(frame_hz=1000.0, observe_every=20)
-    r.start(c.materials, c.contact_model(), SMALL, c.seed_radius_m())
-    assert r.wait_for(lambda: r.status().step > 300, timeout=60)
-    r.pause()
-    assert r.wait_for(lambda: r.state == "paused", timeout=30)
-    step = r.status().step
-    # new pair parameters reach the engine between chunks, also while paused
-    c.set_value("seed", "seed", "static_friction", 0.7)
-    r.set_pair_table(c.pair_table())
-    assert r.wait_for(lambda: r.pair_tables_applied == 1, timeout=10)
-    i = c.materials.index("seed")
-    assert r.test.sim.table[i, i, P_MU_S] == 0.7
-    assert r.status().step == step  # paused: no steps taken
-    frame = r.mailbox.newest()
-    assert frame.step == step and frame.phase == r.test.phase
-    # the frame is the state at its step, rows in particle-id order
-    s = r.test.sim.state
-    by_id = np.empty_like(s.x)
-    by_id[s.ids] = s.x
-    np.testing.assert_allclose(frame.positions_m, by_id, rtol=0, atol=1e-6)
-    assert frame.cylinder_base_m[2] == pytest.approx(r.test.sim.walls.geom[1, 2])
-    r.resume()
-    assert r.wait_for(lambda: r.status().step > step, timeout=30)
-    r.stop()
-    assert r.state == "stopped" and r.result is None
-    with pytest.raises(ValueError, match="particles"):
-        r.start(c.materials, c.contact_model(), PileSettings(n_particles=5), c.seed_radius_m())
-    assert r.state == "stopped"  # the failed start changed nothing
+    r = PileRunner(frame_hz=1000.0, observe_every=20, host=host)
+    try:
+        r.start(c.materials, c.contact_model(), SMALL, c.seed_radius_m())
+        assert r.wait_for(lambda: r.status().step > 300, timeout=60)
+        r.pause()
+        assert r.wait_for(lambda: r.state == "paused", timeout=30)
+        step = r.status().step
+        # new pair parameters reach the engine between chunks, also while paused
+        c.set_value("seed", "seed", "static_friction", 0.7)
+        r.set_pair_table(c.pair_table())
+        assert r.wait_for(lambda: r.pair_tables_applied == 1, timeout=10)
+        i = c.materials.index("seed")
+        assert r.applied_pair_table[i, i, P_MU_S] == 0.7
+        np.testing.assert_array_equal(r.applied_pair_table, c.pair_table())
+        assert r.status().step == step  # paused: no steps taken
+        frame = r.mailbox.newest()
+        assert frame.step == step and frame.phase == r.status().phase
+        if host == "thread":  # the live state is in this process: the frame is it, rows in id order
+            assert r.test.sim.table[i, i, P_MU_S] == 0.7
+            s = r.test.sim.state
+            by_id = np.empty_like(s.x)
+            by_id[s.ids] = s.x
+            np.testing.assert_allclose(frame.positions_m, by_id, rtol=0, atol=1e-6)
+            assert frame.cylinder_base_m[2] == pytest.approx(r.test.sim.walls.geom[1, 2])
+        else:
+            assert r.test is None and r.host.pid != os.getpid()
+        assert frame.positions_m.shape == (SMALL.n_particles, 3) and np.isfinite(frame.positions_m).all()
+        r.resume()
+        assert r.wait_for(lambda: r.status().step > step, timeout=30)
+        r.stop()
+        assert r.state == "stopped" and r.result is None
+        with pytest.raises(ValueError, match="particles"):
+            r.start(c.materials, c.contact_model(), PileSettings(n_particles=5), c.seed_radius_m())
+        assert r.state == "stopped"  # the failed start changed nothing
+    finally:
+        r.close()
+
+
+def test_a_dead_engine_process_ends_the_run_in_an_error_and_the_next_run_gets_a_new_one(longgu31):
+    c = ContactsModel()
+    r = PileRunner(host="process")
+    try:
+        r.start(c.materials, c.contact_model(), SMALL, c.seed_radius_m())
+        assert r.wait_for(lambda: r.status().step > 100, timeout=60)
+        first = r.host.pid
+        os.kill(first, signal.SIGKILL)
+        assert r.wait(30) and r.state == "error"
+        assert "engine process ended unexpectedly" in r.error and "settings are kept" in r.error
+        assert r.status().step > 100  # what was shown before stays
+        r.start(c.materials, c.contact_model(), SMALL, c.seed_radius_m(), stop_at_step=200)
+        assert r.host.pid != first
+        assert r.wait(60) and r.state == "stopped" and r.status().step >= 200
+    finally:
+        r.close()
+
+
+def test_the_engine_process_does_not_rerun_an_unguarded_script(tmp_path):
+    # multiprocessing's spawn would import the caller's main script again; the engine must not
+    script = tmp_path / "unguarded.py"
+    script.write_text(
+        "from app.gui.contacts import ContactsModel\n"
+        "from app.gui.engine import PileRunner, PileSettings\n"
+        "print('script body ran', flush=True)\n"
+        "c = ContactsModel()\n"
+        "r = PileRunner(host='process')\n"
+        "r.start(c.materials, c.contact_model(), PileSettings(n_particles=120), c.seed_radius_m(), stop_at_step=100)\n"
+        "assert r.wait(120), 'no end'\n"
+        "print('state', r.state, r.status().step)\n"
+        "r.close()\n")
+    out = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=300, cwd=tmp_path)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.count("script body ran") == 1 and "state stopped" in out.stdout
 
 
 def test_finished_run_records_and_replays(tmp_path):
     c = ContactsModel()
-    r = PileRunner(record_every_s=0.02)
-    r.start(c.materials, c.contact_model(), SMALL, c.seed_radius_m())
-    assert r.wait(300) and r.state == "done", r.error
+    r = PileRunner(record_every_s=0.02, host="process")
+    try:
+        r.start(c.materials, c.contact_model(), SMALL, c.seed_radius_m())
+        assert r.wait(300) and r.state == "done", r.error
+    finally:
+        r.close()
     res, rec = r.result, r.recording
     assert math.isfinite(res.pile.height_m) and len(rec) >= 5
     assert rec.phases[0] in ("ready", "fill") and rec.phases[-1] == "done"

@@ -17,7 +17,7 @@ def add_arguments(parser) -> None:
     parser.add_argument("--material", default=str(DEFAULT_MATERIAL_CARD), help="material card (TOML); default: Longgu 31")
     parser.add_argument("--particles", type=int, default=1000, help="particles in the Pile tab's first run")
     parser.add_argument("--light-rendering", action="store_true",
-                        help="no environment map or shadows (software WebGL, slow machines)")
+                        help="no environment map or shadows, 20-triangle spheres (software WebGL, slow machines)")
 
 
 def run(args) -> int:

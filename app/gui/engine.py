@@ -1,24 +1,22 @@
-"""The pile run in its own thread, apart from the GUI (DESIGN.md, "GUI apart from engine").
+"""The pile run apart from the GUI (DESIGN.md, "GUI apart from engine"): the GUI side of it.
 
-    engine thread:  LiftingCylinderTest.run(observer, should_stop)
-                      observer (every `observe_every` steps, read-only state): copies positions
-                        into the one-slot LatestFrame mailbox (at most `frame_hz` times per
-                        wall-clock second), appends the kinetic energy to the history and, at
-                        a reduced rate in simulated time, a frame to the recording
-                      should_stop (between chunks of ~0.01 s simulated): drains the command
-                        queue (pair table, pause, resume, stop); while paused it waits there
-    GUI thread:     reads the mailbox at <= 30 Hz and draws; sends commands through the queue
+    engine (engine_host.PileEngine, in a process of its own or in a thread):
+        runs LiftingCylinderTest.run and sends events: frames (at most `frame_hz` per wall-clock
+        second, and at a reduced rate in simulated time for the recording), kinetic energy,
+        progress, chunk boundaries, pause/resume, the pair table it took, the end of the run
+    PileRunner (here, in the GUI process): sends commands (pair table, pause, resume, stop);
+        turns events into the one-slot LatestFrame mailbox, the kinetic-energy history, the
+        recording, the status and the result
+    GUI thread: reads the mailbox at <= 30 Hz and draws
 
-The GUI never touches the state arrays and never waits on the engine; the engine never waits
-on the GUI. Nothing here imports viser.
+The GUI never touches the engine's state arrays and never waits on the engine; the engine never
+waits on the GUI. Nothing here imports viser.
 """
 from __future__ import annotations
 
 import io
 import math
-import queue
 import threading
-import time
 import zipfile
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
@@ -28,7 +26,8 @@ import numpy as np
 from app.gui.browser import wait_until
 from dem.contact import ContactModel
 from dem.materials import MaterialSet
-from dem.rigs.lifting_cylinder import LiftingCylinderGeometry, LiftingCylinderTest, PileResult, Pour
+from app.gui.engine_host import Frame, RunSpec, make_host
+from dem.rigs.lifting_cylinder import LiftingCylinderGeometry, PileResult, Pour
 
 STATES = ("idle", "running", "paused", "done", "stopped", "error")
 MAX_RECORDING_BYTES = 64 * 1024 * 1024
@@ -67,25 +66,6 @@ class PileSettings:
         if not 0 < self.dt_fraction <= 0.5:
             raise ValueError(f"timestep fraction {self.dt_fraction} of the Rayleigh time: choose 0 < f <= 0.5")
         self.geometry().validate()
-
-
-@dataclass(frozen=True)
-class Frame:
-    """One picture of the run. Rows are in particle-id order (stable between frames)."""
-
-    seq: int
-    step: int
-    time_s: float
-    phase: str
-    positions_m: np.ndarray                 # (n,3) float32, body (sphere) centres
-    radii_m: np.ndarray                     # (n,) float32
-    cylinder_base_m: np.ndarray             # (3,) bottom centre of the cylinder (moves up in the lift)
-    cylinder_radius_m: float
-    cylinder_length_m: float
-    kinetic_energy_j: float
-    steps_per_s: float
-    orientations_wxyz: np.ndarray | None = None   # (n,4) per body for a per-template view; None: spheres
-    material: np.ndarray | None = None            # (n,) int8, row of the pair table (colours)
 
 
 class LatestFrame:
@@ -268,21 +248,22 @@ class PileRunner:
 
     frame_hz: most frames per wall-clock second copied into the mailbox.
     record_every_s: simulated seconds between recorded frames (None: no recording).
+    host: "process" runs the engine in a worker process of its own (what the lab uses: the GUI
+    process's numba launches and GIL do not slow it; engine_host says why); "thread" runs it in
+    a thread of this process, and then `test` is the live LiftingCylinderTest, for inspection.
     """
 
     def __init__(self, frame_hz: float = 30.0, observe_every: int = 50, record_every_s: float | None = 0.01,
-                 ke_every_s: float = 0.002):
+                 ke_every_s: float = 0.002, host: str = "thread"):
         if frame_hz <= 0 or observe_every < 1:
             raise ValueError("frame_hz must be > 0 and observe_every >= 1")
         self.frame_hz, self.observe_every = float(frame_hz), int(observe_every)
         self.record_every_s, self.ke_every_s = record_every_s, float(ke_every_s)
+        self.host = make_host(host)
         self.mailbox = LatestFrame()
-        self._commands: queue.Queue = queue.Queue()
-        self._thread: threading.Thread | None = None
-        self._lock = threading.Lock()
+        self._ended = threading.Event()
+        self._ended.set()
         self._state = "idle"
-        self._seq = 0
-        self.test: LiftingCylinderTest | None = None
         self.result: PileResult | None = None
         self.error: str | None = None
         self.recording: PileRecording | None = None
@@ -290,17 +271,15 @@ class PileRunner:
         self.ke_history: tuple[list, list] = ([], [])
         self.stop_at_step: int | None = None
         self.pair_tables_applied = 0
+        self.applied_pair_table: np.ndarray | None = None  # the pair table the engine says it now holds
         self.chunk_times: list[tuple[float, int]] = []  # (perf_counter, step) at every chunk boundary
-        self._reset_meters()
+        self._progress = (0, 0.0, "ready", float("nan"), float("nan"))
+        self._n = 0
 
-    def _reset_meters(self):
-        self._active_wall = 0.0
-        self._rate = float("nan")
-        self._mean_rate = float("nan")
-        self._last_pub = -1.0
-        self._next_rec_t = 0.0
-        self._next_ke_t = 0.0
-        self._step0 = 0
+    @property
+    def test(self):
+        """The live test when the engine runs in this process (host "thread"); None otherwise."""
+        return self.host.test
 
     # ---- control (GUI side) ----------------------------------------------------------------
     @property
@@ -311,195 +290,115 @@ class PileRunner:
     def busy(self) -> bool:
         return self._state in ("running", "paused")
 
+    @property
+    def started(self) -> bool:
+        """Has a run been started (is there a status to show)?"""
+        return self.settings is not None
+
+    def prepare(self) -> None:
+        """Start the engine process now (host "process"), so the first Run does not wait for it."""
+        if hasattr(self.host, "prepare"):
+            self.host.prepare()
+
     def start(self, materials: MaterialSet, model: ContactModel, settings: PileSettings, radius_m: float,
               stop_at_step: int | None = None, pour: Pour | None = None) -> None:
-        """Build the test here (bad settings raise ValueError at once), then run it in a thread.
-        pour: what to pour instead of seed spheres (a mixture: dem's Pour.population); its
-        clusters and stalks become rigid clumps."""
+        """Build the test (bad settings raise ValueError at once and change nothing), then run it
+        on the host. pour: what to pour instead of seed spheres (a mixture: dem's
+        Pour.population); its clusters and stalks become rigid clumps."""
         if self.busy:
             raise ValueError("a pile run is in progress; pause or reset it first")
         if pour is None:
             settings.validate()
         else:
             replace(settings, component="seed").validate()
-        test = LiftingCylinderTest(materials, model, n_particles=int(settings.n_particles), seed=int(settings.seed),
-                                   component=settings.component, radius_m=float(radius_m),
-                                   radius_sd_m=float(settings.radius_sd_mm) * 1e-3, geometry=settings.geometry(),
-                                   dt_fraction=float(settings.dt_fraction), pour=pour)
-        if settings.threads:
-            test.sim.threads = int(settings.threads)  # Simulation's own thread-count setting
-        self._commands = queue.Queue()
-        self.test, self.settings, self.result, self.error = test, settings, None, None
-        self.stop_at_step = stop_at_step
+        spec = RunSpec(materials, model, settings, float(radius_m), stop_at_step, pour, self.frame_hz,
+                       self.observe_every, self.record_every_s, self.ke_every_s)
+        self.host.join()  # the last run's thread has sent its end; let it finish
+        ended, ready = threading.Event(), threading.Event()
+        info = self.host.start(spec, lambda kind, payload: self._on_event(ended, ready, kind, payload))
+        # the run is on: from here its events (held back by `ready`) fill this run's containers
+        self._ended = ended
+        self.settings, self.result, self.error, self.stop_at_step = settings, None, None, stop_at_step
         self.recording = PileRecording(meta={"n_particles": settings.n_particles, "seed": settings.seed,
                                              "rolling": model.rolling, "materials": materials.source}) \
             if self.record_every_s else None
         self.ke_history = ([], [])
         self.pair_tables_applied = 0
+        self.applied_pair_table = None
         self.chunk_times = []
-        self._reset_meters()
+        self._n = info["n"]
+        self._progress = (0, 0.0, info["phase"], float("nan"), float("nan"))
         self.mailbox.clear()
         self._state = "running"
-        self._publish(test.sim.step_count, test.sim.state, force=True)
-        self._thread = threading.Thread(target=self._work, name="reposelab-pile-engine", daemon=True)
-        self._thread.start()
+        ready.set()
 
     def pause(self) -> None:
         if self._state == "running":
-            self._commands.put(("pause", None))
+            self.host.send("pause")
 
     def resume(self) -> None:
         if self._state == "paused":
-            self._commands.put(("resume", None))
+            self.host.send("resume")
 
     def stop(self, wait: bool = True) -> None:
         if self.busy:
-            self._commands.put(("stop", None))
-            if wait and self._thread is not None:
-                self._thread.join(timeout=30)
+            self.host.send("stop")
+            if wait:
+                self._ended.wait(30)
+                self.host.join(30)
 
     def set_pair_table(self, table: np.ndarray) -> None:
         """New pair parameters for the running simulation (applied between chunks)."""
         if self.busy:
-            self._commands.put(("table", np.array(table, dtype=np.float64, copy=True)))
+            self.host.send("table", np.array(table, dtype=np.float64, copy=True))
 
     def wait(self, timeout: float | None = None) -> bool:
-        """Block until the run thread ends; True if it has."""
-        if self._thread is None:
-            return True
-        self._thread.join(timeout)
-        return not self._thread.is_alive()
+        """Block until the run has ended; True if it has."""
+        return self._ended.wait(timeout)
 
     def wait_for(self, predicate, timeout: float = 10.0, poll_s: float = 0.01) -> bool:
         return wait_until(predicate, timeout, poll_s)
 
     def status(self) -> RunStatus:
-        t = self.test
-        if t is None:
-            return RunStatus(self._state, "ready", 0, 0.0, float("nan"), float("nan"), self.error, 0)
-        return RunStatus(self._state, t.phase, int(t.sim.step_count), float(t.sim.time), self._rate,
-                         self._mean_rate, self.error, int(t.sim.state.n))
+        step, t, phase, rate, mean_rate = self._progress
+        return RunStatus(self._state, phase, step, t, rate, mean_rate, self.error, self._n)
 
-    # ---- engine thread ---------------------------------------------------------------------
-    def _publish(self, step, state, force=False) -> None:
-        sim, test = self.test.sim, self.test
-        now = time.perf_counter()
-        t = sim.time
-        want_frame = force or (now - self._last_pub) >= 1.0 / self.frame_hz
-        want_rec = self.recording is not None and (force or t >= self._next_rec_t)
-        want_ke = force or t >= self._next_ke_t
-        if not (want_frame or want_rec or want_ke):
-            return
-        ke = sim.kinetic_energy()  # spheres and clump bodies
-        if want_ke:
-            self._next_ke_t = t + self.ke_every_s
-            self.ke_history[0].append(t)
-            self.ke_history[1].append(ke)
-        if not (want_frame or want_rec):
-            return
-        # rows in id order (the engine re-sorts rows spatially); clump spheres are drawn as the
-        # spheres they are, at the positions the body layer gave them this step
-        if state.ids.max() == state.n - 1:
-            order = None
-            pos = np.empty((state.n, 3), dtype=np.float32)
-            pos[state.ids] = state.x
-        else:
-            order = np.argsort(state.ids)
-            pos = state.x[order].astype(np.float32)
-        if self._seq == 0 or force:
-            take = (lambda a: a[order]) if order is not None else None
-            self._radii = np.empty(state.n, dtype=np.float32)
-            self._mat = np.empty(state.n, dtype=np.int8)
-            if take is None:
-                self._radii[state.ids] = state.radius
-                self._mat[state.ids] = state.material
-            else:
-                self._radii[:], self._mat[:] = take(state.radius), take(state.material)
-        self._seq += 1
-        frame = Frame(seq=self._seq, step=int(step), time_s=float(t), phase=test.phase, positions_m=pos,
-                      radii_m=self._radii, cylinder_base_m=sim.walls.geom[1, 0:3].copy(),
-                      cylinder_radius_m=float(sim.walls.geom[1, 6]), cylinder_length_m=float(sim.walls.geom[1, 7]),
-                      kinetic_energy_j=ke, steps_per_s=self._rate, material=self._mat)
-        if want_frame:
-            self._last_pub = now
-            self.mailbox.put(frame)
-        if want_rec:
-            self._next_rec_t = t + self.record_every_s
-            self.recording.add(frame)
+    def close(self) -> None:
+        """Stop a run and end the engine process (if any)."""
+        self.stop(wait=True)
+        self.host.close()
 
-    def _apply(self, cmd, arg) -> bool:
-        """Apply one command; True if the run should stop."""
-        if cmd == "table":
-            self.test.sim.set_pair_table(arg)
+    # ---- events from the engine (its thread, or this process's pipe reader) -----------------
+    def _on_event(self, ended: threading.Event, ready: threading.Event, kind: str, payload) -> None:
+        ready.wait()  # start() has set up this run's containers
+        if kind == "frame":
+            frame, to_mailbox, to_recording = payload
+            if to_mailbox:
+                self.mailbox.put(frame)
+            if to_recording and self.recording is not None:
+                self.recording.add(frame)
+        elif kind == "progress":
+            self._progress = payload
+        elif kind == "ke":
+            self.ke_history[0].append(payload[0])
+            self.ke_history[1].append(payload[1])
+        elif kind == "chunk":
+            self.chunk_times.append(payload)
+        elif kind == "state":
+            self._state = payload
+        elif kind == "table":
+            self.applied_pair_table = payload
             self.pair_tables_applied += 1
-        elif cmd == "pause":
-            self._state = "paused"
-            self._publish(self.test.sim.step_count, self.test.sim.state, force=True)  # show where it stopped
-        elif cmd == "resume":
-            self._state = "running"
-        elif cmd == "stop":
-            return True
-        return False
-
-    def _work(self) -> None:
-        test, sim = self.test, self.test.sim
-        stop = False
-        mark = {"wall": time.perf_counter(), "step": sim.step_count, "t0": time.perf_counter(), "s0": sim.step_count}
-
-        def should_stop() -> bool:
-            nonlocal stop
-            now = time.perf_counter()
-            self.chunk_times.append((now, sim.step_count))
-            self._active_wall += now - mark["wall"]
-            if now - mark["t0"] >= 0.25:
-                self._rate = (sim.step_count - mark["s0"]) / (now - mark["t0"])
-                mark["t0"], mark["s0"] = now, sim.step_count
-            if self._active_wall > 0:
-                self._mean_rate = (sim.step_count - self._step0) / self._active_wall
-            while True:
-                try:
-                    cmd, arg = self._commands.get_nowait()
-                except queue.Empty:
-                    break
-                stop = self._apply(cmd, arg) or stop
-            while self._state == "paused" and not stop:
-                try:
-                    cmd, arg = self._commands.get(timeout=0.05)
-                except queue.Empty:
-                    continue
-                stop = self._apply(cmd, arg) or stop
-            if self.stop_at_step is not None and sim.step_count >= self.stop_at_step:
-                stop = True
-            mark["wall"] = time.perf_counter()
-            if mark["t0"] < mark["wall"] - 0.5:  # after a pause, restart the rate window
-                mark["t0"], mark["s0"] = mark["wall"], sim.step_count
-            return stop
-
-        try:
-            result = test.run(observer=self._publish, observe_every=self.observe_every, should_stop=should_stop)
-            self._active_wall += time.perf_counter() - mark["wall"]
-            if self._active_wall > 0:
-                self._mean_rate = (sim.step_count - self._step0) / self._active_wall
-            if stop:
-                self._publish(sim.step_count, sim.state, force=True)
-                self._state = "stopped"
-                return
-            self.result = result
-            if self.recording is not None:
-                self.recording.angle_deg = float(result.angle_of_repose_deg)
-                self.recording.sides = generatrices(result)
-            self._publish(sim.step_count, sim.state, force=True)
-            self._state = "done"
-        except Exception as err:  # shown to the user; the settings and the recording so far stay
-            self.error = _explain(err)
-            self._state = "error"
-
-
-def _explain(err: Exception) -> str:
-    text = str(err) or type(err).__name__
-    if isinstance(err, ValueError) or type(err).__name__ == "SimulationDiverged":
-        return text
-    return f"{type(err).__name__}: {text} (a bug: please report it with the settings used)"
+        elif kind == "end":
+            state, result, error = payload
+            if result is not None:
+                self.result = result
+                if self.recording is not None:
+                    self.recording.angle_deg = float(result.angle_of_repose_deg)
+                    self.recording.sides = generatrices(result)
+            self.error = error
+            self._state = state
+            ended.set()
 
 
 def result_summary(result: PileResult | None, measured_deg: float | None) -> dict:

@@ -62,12 +62,15 @@ class ReposeLab:
     def __init__(self, server: viser.ViserServer, card_path: str | Path = DEFAULT_MATERIAL_CARD,
                  simulate: Callable | None = None, light_rendering: bool = False,
                  pile_settings: PileSettings = PileSettings(n_particles=1000), frame_hz: float = 30.0,
-                 start_loop: bool = True, gap: GapSession | None = None):
+                 start_loop: bool = True, gap: GapSession | None = None, engine_host: str = "process"):
+        """engine_host: where pile runs execute, "process" (a worker process of its own: the
+        lab's own numba work and GIL cannot slow it) or "thread" (app.gui.engine_host)."""
         self.server = server
         self.light_rendering = light_rendering
         self.contacts = ContactsModel(card_path)
         self.particles = ParticlesModel()
-        self.runner = PileRunner(frame_hz=frame_hz)
+        self.runner = PileRunner(frame_hz=frame_hz, host=engine_host)
+        self.runner.prepare()  # the engine process starts while the tabs are built
         self.paper = paper_stages_for(self.contacts.card)
         self._simulate = simulate
         self.pipeline: PipelineSession | None = None
@@ -158,7 +161,11 @@ class ReposeLab:
         cam.position, cam.look_at = CAMERAS["pile"]
         cam.up = (0.0, 0.0, 1.0)
         cam.near, cam.far = 0.0005, 5.0
-        self.pile_scene = PileScene(s, "/pile", shadows=not self.light_rendering)
+        # light rendering (software WebGL, small machines): no shadows, 20-triangle spheres. In headless
+        # Chromium on 2 cores a drawn 2,000-seed pile kept the browser at about 0.5 core with
+        # 80-triangle spheres and 0.2-0.3 with 20 (viser redraws at 1 Hz when idle)
+        self.pile_scene = PileScene(s, "/pile", shadows=not self.light_rendering,
+                                    sphere_subdivisions=0 if self.light_rendering else 1)
         self.template_node = s.add_frame("/template", show_axes=False, visible=False)
         self.template_batch = None
         self.template_mesh = None
@@ -901,13 +908,13 @@ class ReposeLab:
         if now - self._t_readout >= 0.2 and not self.replay_mode:
             self._t_readout = now
             st = r.status()
-            if r.test is not None:
+            if r.started:
                 rate = "–" if not np.isfinite(st.steps_per_s) else f"{st.steps_per_s:,.0f}"
                 text = (f"**{st.state}** · phase **{st.phase}** · {st.n_particles} particles  \n"
                         f"step {st.step:,} · simulated {st.time_s:.3f} s · **{rate} steps/s**")
                 if self.pile_readout.content != text:
                     self.pile_readout.content = text
-        if now - self._t_plot >= 0.5 and r.test is not None:
+        if now - self._t_plot >= 0.5 and r.started:
             self._t_plot = now
             t, ke = r.ke_history
             n = min(len(t), len(ke))
@@ -930,7 +937,7 @@ class ReposeLab:
 
     def close(self) -> None:
         self._stop.set()
-        self.runner.stop(wait=True)
+        self.runner.close()
         if self._loop_thread is not None:
             self._loop_thread.join(timeout=5)
         if self._session_pile_dir is not None:  # this session's DEM pile snapshots go with it
@@ -939,7 +946,8 @@ class ReposeLab:
 
 def start_lab(host: str = "127.0.0.1", port: int = 8080, card_path: str | Path = DEFAULT_MATERIAL_CARD,
               simulate: Callable | None = None, light_rendering: bool = False, verbose: bool = False,
-              pile_settings: PileSettings = PileSettings(n_particles=1000), gap: GapSession | None = None) -> ReposeLab:
+              pile_settings: PileSettings = PileSettings(n_particles=1000), gap: GapSession | None = None,
+              engine_host: str = "process") -> ReposeLab:
     """A viser server on host:port (the real port: `lab.port`, viser moves up when one is taken)."""
     import contextlib
     import sys
@@ -952,7 +960,7 @@ def start_lab(host: str = "127.0.0.1", port: int = 8080, card_path: str | Path =
         server = viser.ViserServer(host=host, port=port, label="reposelab", verbose=verbose)
     try:
         lab = ReposeLab(server, card_path=card_path, simulate=simulate, light_rendering=light_rendering,
-                        pile_settings=pile_settings, gap=gap)
+                        pile_settings=pile_settings, gap=gap, engine_host=engine_host)
     except Exception:
         server.stop()
         raise

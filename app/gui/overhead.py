@@ -6,8 +6,10 @@ same step window) with and without the GUI, measured headless.
 Configurations, interleaved round by round (so a busy machine hurts all alike), median per
 configuration over the rounds:
   bare        LiftingCylinderTest.run, no observer (the engine alone)
-  runner      PileRunner: engine thread + observer copying frames into the mailbox, kinetic
-              energy history, recording (no server)
+  runner      PileRunner as the lab runs it: the engine in its own process, frames, kinetic
+              energy and the recording sent back to this process's mailbox (no server)
+  runner-thread  the same with the engine in a thread of this process, which has launched
+              numba kernels itself ("bare" did): the OpenMP penalty engine_host describes
   lab         the viser lab streaming: GUI loop at 30 Hz drawing into the scene, no client
   lab+client  the same with a connected websocket client, in its own process, that receives
               every message (the server serialises and sends the 30 Hz frames), without rendering
@@ -116,7 +118,8 @@ def measure(particles: int = 2000, steps: int = 12000, warmup: int = 2000, round
     settings = PileSettings(n_particles=particles)
     lab = start_lab(port=0, light_rendering=True, pile_settings=settings)
     lab.wait_ready(120)
-    names = ["bare", "runner", "lab", "lab+client"] + (["lab+browser"] if browser else [])
+    names = ["bare", "runner", "runner-thread", "lab", "lab+client"] + (["lab+browser"] if browser else [])
+    process_runner = PileRunner(host="process")
     rates = {n: [] for n in names}
     sent = {}
     say = log or (lambda text: None)
@@ -128,7 +131,8 @@ def measure(particles: int = 2000, steps: int = 12000, warmup: int = 2000, round
         bare(c, settings, warmup + 1000, warmup)  # numba warm-up, not counted
         for _ in range(rounds):
             add("bare", bare(c, settings, steps, warmup))
-            add("runner", with_runner(PileRunner(), c, settings, steps, warmup))
+            add("runner", with_runner(process_runner, c, settings, steps, warmup))
+            add("runner-thread", with_runner(PileRunner(host="thread"), c, settings, steps, warmup))
             add("lab", with_runner(lab.runner, c, settings, steps, warmup))
             client = WebsocketClient(lab.port)
             try:
@@ -148,6 +152,7 @@ def measure(particles: int = 2000, steps: int = 12000, warmup: int = 2000, round
                     page.wait_for_timeout(2000)
                     add("lab+browser", with_runner(lab.runner, c, settings, steps, warmup))
     finally:
+        process_runner.close()
         stop_lab(lab)
     med = {n: statistics.median(v) for n, v in rates.items()}
     import sys

@@ -103,7 +103,9 @@ def disc_mesh(radius_m: float, sections: int = 64) -> tuple[np.ndarray, np.ndarr
 class PileScene:
     """The rig and the particles under scene node `root`."""
 
-    def __init__(self, scene, root: str = "/pile", plate_radius_m: float = 0.05, shadows: bool = False):
+    def __init__(self, scene, root: str = "/pile", plate_radius_m: float = 0.05, shadows: bool = False,
+                 sphere_subdivisions: int = 1):
+        """sphere_subdivisions: of the icosphere drawn per particle (0: 20 triangles, 1: 80)."""
         self.scene, self.root = scene, root
         self.frame_node = scene.add_frame(root, show_axes=False)
         v, f = disc_mesh(plate_radius_m)
@@ -111,7 +113,7 @@ class PileScene:
                                            cast_shadow=False, receive_shadow=False, position=(0.0, 0.0, -1e-5))
         self.cylinder = None
         self._cylinder_shape = None
-        self.bodies = BodyBatch(scene, f"{root}/bodies", shadows=shadows)
+        self.bodies = BodyBatch(scene, f"{root}/bodies", subdivisions=sphere_subdivisions, shadows=shadows)
         self.lines = None
         self.label = None
         self.shown_seq = -1
