@@ -1,4 +1,5 @@
-"""`reposelab bench`: engine throughput on a dense pile, or a whole angle-of-repose test."""
+"""`reposelab bench`: engine throughput on a dense pile, a whole angle-of-repose test, the
+gap-diagnosis benchmark, or how much the GUI slows the engine."""
 from __future__ import annotations
 
 import json
@@ -11,12 +12,16 @@ from dem.rigs.lifting_cylinder import LiftingCylinderTest
 from dem.simulation import set_threads
 
 NAME = "bench"
-HELP = "measure engine speed: `bench pile` (dense settled pile) or `bench aor` (whole lifting-cylinder test)"
+HELP = ("measure engine speed: `bench pile` (dense settled pile), `bench aor` (whole lifting-cylinder test), "
+        "`bench gui` (the engine with and without the lab), `bench diagnose` (the blind gap diagnosis)")
+DEFAULT_N = {"pile": 20000, "aor": 20000, "gui": 2000}
+DEFAULT_STEPS = {"pile": 2000, "gui": 10000}
 
 
 def add_arguments(parser) -> None:
-    parser.add_argument("what", choices=["pile", "aor", "diagnose"],
-                        help="pile: dense settled pile; aor: the whole angle-of-repose test; "
+    parser.add_argument("what", choices=["pile", "aor", "gui", "diagnose"],
+                        help="pile: dense settled pile; aor: the whole angle-of-repose test; gui: steps/s of "
+                             "one pile run bare, in the runner, in the lab streaming (app.gui.overhead); "
                              "diagnose: the blind gap-diagnosis benchmark (twins of every effect, null and "
                              "out-of-library cases)")
     parser.add_argument("--cases", type=int, default=20, help="diagnose: number of blind cases")
@@ -24,8 +29,11 @@ def add_arguments(parser) -> None:
     parser.add_argument("--tests", default=None, help="diagnose: comma-separated battery tests (default: all)")
     parser.add_argument("--store", default="runs/bench-diagnose.sqlite", help="diagnose: run store")
     parser.add_argument("--workers", type=int, default=1, help="diagnose: battery runs side by side")
-    parser.add_argument("--n", type=int, default=20000, help="number of spheres")
-    parser.add_argument("--steps", type=int, default=2000, help="timed steps (pile)")
+    parser.add_argument("--n", type=int, default=None, help="number of spheres (default 20000; gui: 2000)")
+    parser.add_argument("--steps", type=int, default=None, help="timed steps (pile: 2000; gui: 10000, "
+                        "counted from step 2000)")
+    parser.add_argument("--rounds", type=int, default=3, help="gui: interleaved rounds (the median is reported)")
+    parser.add_argument("--browser", action="store_true", help="gui: also with headless Chromium rendering it")
     parser.add_argument("--threads", type=int, default=None, help="numba threads (default: all cores)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--shape", choices=["sphere", "cluster", "stalk"], default="sphere",
@@ -37,6 +45,14 @@ def add_arguments(parser) -> None:
 def run(args) -> int:
     if args.what == "diagnose":
         return _bench_diagnose(args)
+    args.n = args.n if args.n is not None else DEFAULT_N[args.what]
+    args.steps = args.steps if args.steps is not None else DEFAULT_STEPS.get(args.what)
+    if args.what == "gui":
+        from app.gui import overhead
+
+        return overhead.main(["--particles", str(args.n), "--steps", str(args.steps), "--rounds", str(args.rounds)]
+                             + (["--browser"] if args.browser else []) + (["--json"] if args.json else [])
+                             + ([] if args.threads is None else ["--threads", str(args.threads)]))
     materials = materials_from_args(args)
     model = ContactModel(rolling=args.rolling)
     radius = seed_radius_m(args.material)

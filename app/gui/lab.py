@@ -21,6 +21,7 @@ import traceback
 from pathlib import Path
 from typing import Callable
 
+import numba
 import numpy as np
 import viser
 import viser.uplot as uplot
@@ -56,6 +57,17 @@ GIL_SWITCH_INTERVAL_S = None
 CAMERAS = {"pile": ((0.042, -0.062, 0.036), (0.0, 0.0, 0.006)),          # (position, look at), m
            "particle template": ((0.032, -0.048, 0.040), (0.0, 0.0, 0.015)),
            "response surface": ((0.026, -0.052, 0.050), (0.0, 0.0, 0.008))}
+
+
+def lab_engine_threads() -> int:
+    """The Pile tab's automatic engine thread count: every core but one. A browser drawing the
+    pile needs CPU (software WebGL: about half a core), and an OpenMP team that shares its cores
+    waits at every barrier for the member the scheduler put aside. On this project's 2-core
+    machine with headless Chromium drawing a 2,000-seed stream (`reposelab bench gui --browser`,
+    two runs): 2 engine threads ran 1,700-3,900 steps/s from round to round, in a one-off probe
+    just after the page loaded about 200; one thread ran 3,200-3,400 (`--threads 1`), as fast as
+    one thread with no GUI. Systems under dem's SERIAL_BELOW run on one thread anyway."""
+    return max(1, int(numba.config.NUMBA_NUM_THREADS) - 1)
 
 
 class ReposeLab:
@@ -414,7 +426,8 @@ class ReposeLab:
             self.pile_rest = g.add_number("Rest at most (s)", s.rest_max_s, min=0.0, max=5.0, step=0.01)
             self.pile_sd = g.add_number("Radius spread (mm)", s.radius_sd_mm, min=0.0, max=0.2, step=0.01)
             self.pile_threads = g.add_number("Engine threads (0 = auto)", s.threads or 0, min=0, max=256, step=1,
-                                             hint="1 is often fastest on a busy or small machine")
+                                             hint="auto: every core but one, which is left to the GUI and "
+                                                  "the browser drawing it")
             self.pile_dia = g.add_number("Cylinder diameter (mm)", s.cylinder_diameter_mm, min=5.0, max=500.0,
                                          step=1.0, hint="the paper's measuring cylinder: 20 mm")
         self.pile_run = g.add_button("Run", icon=viser.Icon.PLAYER_PLAY, color="green")
@@ -451,7 +464,7 @@ class ReposeLab:
                             fill_time_s=float(self.pile_fill.value), lift_speed_m_s=float(self.pile_lift.value),
                             rest_max_s=float(self.pile_rest.value), radius_sd_mm=float(self.pile_sd.value),
                             cylinder_diameter_mm=float(self.pile_dia.value),
-                            threads=int(self.pile_threads.value) or None)
+                            threads=int(self.pile_threads.value) or lab_engine_threads())
 
     def _pour(self) -> Pour | None:
         if self.pile_pour.value == POURS[0]:

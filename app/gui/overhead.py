@@ -1,7 +1,8 @@
 """How much the GUI slows the engine: steps/s of the same pile run (same particles, same seed,
 same step window) with and without the GUI, measured headless.
 
-    python -m app.gui.overhead --particles 2000 --steps 12000 --rounds 3 [--browser]
+    reposelab bench gui --n 2000 --rounds 3 [--browser] [--threads N] [--json]
+    python -m app.gui.overhead --particles 2000 --steps 12000 --rounds 3 [--browser]   (the same)
 
 Configurations, interleaved round by round (so a busy machine hurts all alike), median per
 configuration over the rounds:
@@ -11,8 +12,6 @@ configuration over the rounds:
   runner-thread  the same with the engine in a thread of this process, which has launched
               numba kernels itself ("bare" did): the OpenMP penalty engine_host describes
   lab         the viser lab streaming: GUI loop at 30 Hz drawing into the scene, no client
-  lab+client  the same with a connected websocket client, in its own process, that receives
-              every message (the server serialises and sends the 30 Hz frames), without rendering
   lab+browser (--browser) the same with headless Chromium rendering it (on a small machine the
               browser's software rendering competes with the engine for the CPU cores)
 
@@ -24,7 +23,6 @@ from __future__ import annotations
 import argparse
 import json
 import statistics
-import threading
 import time
 
 import numba
@@ -45,6 +43,8 @@ def _rate(times: list[tuple[float, int]], warmup: int) -> float:
 def bare(c: ContactsModel, settings: PileSettings, steps: int, warmup: int) -> float:
     test = LiftingCylinderTest(c.materials, c.contact_model(), n_particles=settings.n_particles, seed=settings.seed,
                                radius_m=c.seed_radius_m(), geometry=settings.geometry())
+    if settings.threads:
+        test.sim.threads = int(settings.threads)  # as the runner's RunSpec sets it
     times = []
 
     def should_stop():
@@ -63,65 +63,17 @@ def with_runner(runner: PileRunner, c: ContactsModel, settings: PileSettings, st
     return _rate(runner.chunk_times, warmup)
 
 
-def _client_process(port: int, stop, counts) -> None:
-    """A viser client without a renderer, in its own process (as a browser would be): receives
-    and discards every message, counting bytes and messages."""
-    import asyncio
-
-    import viser
-    from websockets.asyncio.client import connect
-
-    async def receive():
-        async with connect(f"ws://127.0.0.1:{port}", subprotocols=[f"viser-v{viser.__version__}"], max_size=None,
-                           open_timeout=30, compression=None) as ws:
-            while not stop.is_set():
-                try:
-                    data = await asyncio.wait_for(ws.recv(), 0.5)
-                except asyncio.TimeoutError:
-                    continue
-                except Exception:
-                    break
-                counts[0] += len(data)
-                counts[1] += 1
-
-    asyncio.run(receive())
-
-
-class WebsocketClient:
-    def __init__(self, port: int):
-        import multiprocessing as mp
-
-        ctx = mp.get_context("spawn")
-        self._stop = ctx.Event()
-        self._counts = ctx.Array("d", 2, lock=False)
-        self.proc = ctx.Process(target=_client_process, args=(port, self._stop, self._counts), daemon=True)
-        self.proc.start()
-
-    @property
-    def bytes(self) -> float:
-        return self._counts[0]
-
-    @property
-    def messages(self) -> float:
-        return self._counts[1]
-
-    def close(self):
-        self._stop.set()
-        self.proc.join(10)
-
-
 def measure(particles: int = 2000, steps: int = 12000, warmup: int = 2000, rounds: int = 3,
-            browser: bool = False, log=None) -> dict:
+            browser: bool = False, log=None, threads: int | None = None) -> dict:
     from app.gui.lab import start_lab, stop_lab
 
     c = ContactsModel()
-    settings = PileSettings(n_particles=particles)
+    settings = PileSettings(n_particles=particles, threads=threads)
     lab = start_lab(port=0, light_rendering=True, pile_settings=settings)
     lab.wait_ready(120)
-    names = ["bare", "runner", "runner-thread", "lab", "lab+client"] + (["lab+browser"] if browser else [])
+    names = ["bare", "runner", "runner-thread", "lab"] + (["lab+browser"] if browser else [])
     process_runner = PileRunner(host="process")
     rates = {n: [] for n in names}
-    sent = {}
     say = log or (lambda text: None)
 
     def add(name, value):
@@ -134,17 +86,6 @@ def measure(particles: int = 2000, steps: int = 12000, warmup: int = 2000, round
             add("runner", with_runner(process_runner, c, settings, steps, warmup))
             add("runner-thread", with_runner(PileRunner(host="thread"), c, settings, steps, warmup))
             add("lab", with_runner(lab.runner, c, settings, steps, warmup))
-            client = WebsocketClient(lab.port)
-            try:
-                time.sleep(3.0)  # the process starts and the initial scene is sent
-                b0, m0 = client.bytes, client.messages
-                t0 = time.perf_counter()
-                add("lab+client", with_runner(lab.runner, c, settings, steps, warmup))
-                dt = time.perf_counter() - t0
-                sent = {"client_MB_per_s": (client.bytes - b0) / dt / 1e6,
-                        "client_messages_per_s": (client.messages - m0) / dt}
-            finally:
-                client.close()
             if browser:
                 from app.gui.browser import browser_page
                 with browser_page(lab.url) as page:
@@ -157,9 +98,8 @@ def measure(particles: int = 2000, steps: int = 12000, warmup: int = 2000, round
     med = {n: statistics.median(v) for n, v in rates.items()}
     import sys
     return {"gil_switch_interval_ms": sys.getswitchinterval() * 1e3, "particles": particles, "steps": steps, "warmup_steps": warmup, "rounds": rounds,
-            "numba_threads": numba.get_num_threads(), "steps_per_s_median": med,
-            "steps_per_s_all": rates, "slowdown_vs_bare_percent": {n: 100 * (1 - med[n] / med["bare"]) for n in names},
-            **sent}
+            "numba_threads": threads or numba.get_num_threads(), "steps_per_s_median": med,
+            "steps_per_s_all": rates, "slowdown_vs_bare_percent": {n: 100 * (1 - med[n] / med["bare"]) for n in names}}
 
 
 def main(argv=None) -> int:
@@ -169,6 +109,7 @@ def main(argv=None) -> int:
     ap.add_argument("--warmup", type=int, default=2000)
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--browser", action="store_true", help="also with headless Chromium rendering the stream")
+    ap.add_argument("--threads", type=int, default=None, help="engine threads in every configuration (default: all)")
     ap.add_argument("--switch-interval-ms", type=float, default=None,
                     help="Python's GIL switch interval (default: what the lab sets)")
     ap.add_argument("--json", action="store_true")
@@ -181,7 +122,7 @@ def main(argv=None) -> int:
     # viser prints its banner and "Server stopped" on stdout: keep stdout for the result
     with contextlib.redirect_stdout(sys.stderr):
         out = measure(args.particles, args.steps, args.warmup, args.rounds, args.browser,
-                      log=lambda text: print(text, file=sys.stderr, flush=True))
+                      log=lambda text: print(text, file=sys.stderr, flush=True), threads=args.threads)
     if args.json:
         print(json.dumps(out, indent=2))
     else:
@@ -190,9 +131,6 @@ def main(argv=None) -> int:
         for n, r in out["steps_per_s_median"].items():
             print(f"  {n:<12} {r:10.0f} steps/s  ({out['slowdown_vs_bare_percent'][n]:+.1f} % slower than bare)   "
                   + " ".join(f"{x:.0f}" for x in out["steps_per_s_all"][n]))
-        if "client_MB_per_s" in out:
-            print(f"  the client received {out['client_MB_per_s']:.2f} MB/s in {out['client_messages_per_s']:.0f} "
-                  "messages/s")
     return 0
 
 
