@@ -327,7 +327,6 @@ def format_reproduction(r: dict) -> str:
             lines.append(f"  corrected table: {c['printed_cells_reproduced']} of {c['printed_cells']} printed numbers "
                          f"reproduced; design checks: {len(c['design_findings'])} finding(s)")
             cmp = pd.DataFrame(c["comparison"])
-            wide = cmp.pivot_table(index="source", columns="quantity", values="computed", sort=False)
             lines.append("  recomputed ANOVA of the corrected table (printed -> computed):")
             for src, grp in cmp.groupby("source", sort=False):
                 lines.append("    " + f"{src:<12}" + "  ".join(f"{q}: {p} -> {v:.4g}" for q, p, v in

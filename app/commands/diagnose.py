@@ -6,7 +6,6 @@ import json
 import sys
 from pathlib import Path
 
-import pandas as pd
 
 from app.commands.twin import add_battery_arguments, battery_tests
 from app.gap import GapLab

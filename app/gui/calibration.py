@@ -30,7 +30,7 @@ from doe import pipeline
 from doe.anova import predict
 from doe.executors import SerialExecutor
 from doe.factors import Factor, as_factors, factors_table
-from doe.paper import RESPONSE, ascent_runs, bbd_factors, bbd_runs, pb_factors, pb_runs, text_claims
+from doe.paper import RESPONSE, ascent_runs, bbd_factors, bbd_runs, pb_factors, pb_runs
 from doe.runstore import RunStore
 from doe.synthetic import PolynomialLaw
 

@@ -6,7 +6,6 @@ leaves the previous (valid) set in place.
 """
 from __future__ import annotations
 
-import io
 import tempfile
 import tomllib
 from dataclasses import dataclass

@@ -32,7 +32,7 @@ from typing import Callable, Sequence
 import numpy as np
 import pandas as pd
 
-from app.gap import angle_of_repose_key, paper_measured
+from app.gap import paper_measured
 from app.gui.tables import format_cell, markdown_table
 from dem.effects import EFFECTS
 from dem.materials import DEFAULT_MATERIAL_CARD, PAIR_PARAMETERS, load_card_table, load_material_card
