@@ -2,15 +2,17 @@
 
 contacts     ContactsModel: pair parameters, measured ranges, rolling model, presets, card file
 particles    ParticlesModel: template settings and build, quality report, mesh upload, mixtures
-engine       PileRunner: the lifting-cylinder run in its own thread, LatestFrame mailbox,
-             command queue, PileRecording (.npz record/replay)
+engine       PileRunner: starts, pauses, stops a lifting-cylinder run; LatestFrame mailbox,
+             PileRecording (.npz record/replay)
+engine_host  where the run executes: PileEngine (the loop), in a worker process of its own
+             (the lab's) or a thread
 calibration  PaperStages (the paper reproduced) and PipelineSession (doe.pipeline with an
              injected simulate), as StageView tables
 teaching     the stages explained with the paper's numbers
 tables, charts   markdown tables, Pareto chart, contour image, surface mesh
 pile_view    the pile in the viser scene (instanced bodies, cylinder, plate, generatrix lines)
 lab          ReposeLab: the viser panels and the GUI loop; start_lab()
-overhead     measures how much the GUI slows the engine (python -m app.gui.overhead)
+overhead     measures how much the GUI slows the engine (reposelab bench gui)
 """
 from app.gui.engine import PileRecording, PileRunner, PileSettings
 
