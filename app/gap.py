@@ -96,7 +96,7 @@ class GapLab:
     @property
     def stage(self) -> str:
         tests = ",".join(self.tests) if self.tests else "all"
-        return f"diagnosis/{self.component}/{self.size}/{tests}"
+        return f"diagnosis/{self.component}/{self.size}/{tests}/protocol{battery.PROTOCOL}"
 
     def _store(self):
         return RunStore(self.store) if self.store is not None else None
