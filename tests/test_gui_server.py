@@ -212,3 +212,20 @@ def test_the_session_pile_folder_goes_when_the_lab_stops():
     finally:
         stop_lab(lab)
     assert not folder.exists()
+
+
+def test_bench_gui_measures_every_configuration_and_the_lab_runs_its_engine_in_a_worker_process(lab):
+    import os
+
+    from app.commands.bench import DEFAULT_N, DEFAULT_STEPS
+    from app.gui import overhead
+
+    args = build_parser().parse_args(["bench", "gui", "--threads", "1"])
+    assert (args.what, args.n, args.steps, args.threads) == ("gui", None, None, 1)
+    assert (DEFAULT_N["gui"], DEFAULT_STEPS["gui"]) == (2000, 10000)
+    out = overhead.measure(particles=120, steps=2600, warmup=2000, rounds=1, threads=1)
+    assert list(out["steps_per_s_median"]) == ["bare", "runner", "runner-thread", "lab"]
+    assert all(r > 0 and np.isfinite(r) for r in out["steps_per_s_median"].values())
+    assert out["numba_threads"] == 1
+    # the lab's Pile runs execute in a process of its own (engine_host says why)
+    assert lab.runner.host.pid not in (None, os.getpid())
