@@ -206,6 +206,28 @@ def test_a_dead_engine_process_ends_the_run_in_an_error_and_the_next_run_gets_a_
         r.close()
 
 
+def test_a_mixture_pour_crosses_to_the_engine_process_and_its_clumps_come_back_as_spheres(longgu31):
+    from dem.rigs.lifting_cylinder import Pour
+
+    m = ParticlesModel()
+    m.compose_mixture(n_particles=60, component_fractions={"seed": 3, "cluster": 1, "stalk": 0})
+    pop = m.population
+    pour = Pour.population(pop, pop.build_templates(m.data))
+    n_spheres = sum(len(pour.templates[k].radii_m) for k in pour.keys)
+    c = ContactsModel()
+    settings = PileSettings(n_particles=60, cylinder_diameter_mm=60.0, fill_time_s=0.03, lift_speed_m_s=0.5,
+                            rest_max_s=0.02)
+    r = PileRunner(host="process")
+    try:
+        r.start(c.materials, c.contact_model(), settings, c.seed_radius_m(), stop_at_step=200, pour=pour)
+        assert r.wait(120) and r.state == "stopped", r.error
+        frame = r.mailbox.newest()
+        assert n_spheres > 60 and r.status().n_particles == n_spheres == len(frame.positions_m)
+        assert set(frame.material) == {c.materials.index("seed"), c.materials.index("cluster")}
+    finally:
+        r.close()
+
+
 def test_the_engine_process_does_not_rerun_an_unguarded_script(tmp_path):
     # multiprocessing's spawn would import the caller's main script again; the engine must not
     script = tmp_path / "unguarded.py"
