@@ -132,13 +132,22 @@ class PileEngine:
             return
         # rows in id order (the engine re-sorts rows spatially); clump spheres are drawn as the
         # spheres they are, at the positions the body layer gave them this step
-        pos = np.empty((state.n, 3), dtype=np.float32)
-        pos[state.ids] = state.x
+        # (ids are 0..n-1 unless particles were removed: then sort them)
+        order = None if state.ids.max() == state.n - 1 else np.argsort(state.ids)
+        if order is None:
+            pos = np.empty((state.n, 3), dtype=np.float32)
+            pos[state.ids] = state.x
+        else:
+            pos = state.x[order].astype(np.float32)
         if self._radii is None or force:
-            self._radii = np.empty(state.n, dtype=np.float32)
-            self._mat = np.empty(state.n, dtype=np.int8)
-            self._radii[state.ids] = state.radius
-            self._mat[state.ids] = state.material
+            if order is None:
+                self._radii = np.empty(state.n, dtype=np.float32)
+                self._mat = np.empty(state.n, dtype=np.int8)
+                self._radii[state.ids] = state.radius
+                self._mat[state.ids] = state.material
+            else:
+                self._radii = state.radius[order].astype(np.float32)
+                self._mat = state.material[order].astype(np.int8)
         self._seq += 1
         frame = Frame(seq=self._seq, step=int(step), time_s=float(t), phase=self.test.phase, positions_m=pos,
                       radii_m=self._radii, cylinder_base_m=sim.walls.geom[1, 0:3].copy(),
