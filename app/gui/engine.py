@@ -24,9 +24,9 @@ from pathlib import Path
 import numpy as np
 
 from app.gui.browser import wait_until
+from app.gui.engine_host import Frame, RunSpec, make_host
 from dem.contact import ContactModel
 from dem.materials import MaterialSet
-from app.gui.engine_host import Frame, RunSpec, make_host
 from dem.rigs.lifting_cylinder import LiftingCylinderGeometry, PileResult, Pour
 
 STATES = ("idle", "running", "paused", "done", "stopped", "error")
@@ -297,8 +297,7 @@ class PileRunner:
 
     def prepare(self) -> None:
         """Start the engine process now (host "process"), so the first Run does not wait for it."""
-        if hasattr(self.host, "prepare"):
-            self.host.prepare()
+        self.host.prepare()
 
     def start(self, materials: MaterialSet, model: ContactModel, settings: PileSettings, radius_m: float,
               stop_at_step: int | None = None, pour: Pour | None = None) -> None:

@@ -246,6 +246,9 @@ class ThreadHost:
         self._commands: queue.Queue = queue.Queue()
         self._thread: threading.Thread | None = None
 
+    def prepare(self) -> None:
+        pass  # a thread starts with its run
+
     def start(self, spec: RunSpec, on_event: Callable[[str, Any], None]) -> dict:
         test = spec.build()  # bad settings raise here, before anything changes
         self.test, self._commands = test, queue.Queue()
