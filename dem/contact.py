@@ -39,8 +39,15 @@ rolling    one of ROLLING_MODELS:
   "edem"     EDEM's standard rolling friction (default, the paper's engine):
              tau_i = -mu_r F_n^rep R_i w_i/|w_i|, w_i particle i's own angular velocity,
              R_i the distance from its centre to the contact point. Each particle's summed
-             rolling torque is limited so that in one step it cannot more than stop w_i
-             (a constant torque otherwise flips w_i back and forth every step).
+             rolling torque C acts against the spin u its other torques leave after the step
+             (u = w_i + dt tau_other / I_i; clumps: their angular momentum) and is limited to
+             what stops u: |tau_r| = min(C, I_i |u| / dt). Below the rolling onset
+             (|tau_other| < C) a particle at rest so stays at rest. Against w_i alone, as
+             written, a particle at rest gets no resistance in the step a drive spins it up:
+             under a steady drive it creeps at a mean spin ~ |tau_other| dt / (2 I), so a pile
+             flattens more the larger the step (a seed held at 70% of its rolling onset on
+             steel turned 0.0099 / 0.0033 / 0.00099 rad in 0.5 s at 0.3 / 0.1 / 0.03 of the
+             Rayleigh time, and 1e-19 rad with u; tests/test_dem_incline.py).
   "relative" Ai et al. (2011) type A, EDEM's RVD, LIGGGHTS's `cdt`: w_r = (w_i - w_j) projected
              on the tangent plane, tau_i = -mu_r F_n^el R* w_r/|w_r| = -tau_j, with the elastic
              Hertz force F_n^el as LIGGGHTS does.

@@ -42,3 +42,24 @@ def test_sphere_rolls_at_atan_mu_r(longgu31, seed_steel, rolling):
 
 def test_without_rolling_resistance_a_sphere_rolls_on_any_slope(longgu31):
     assert incline_hold(longgu31, ContactModel(rolling="off"), 1.0).moved
+
+
+@pytest.mark.parametrize("dt_fraction", [0.3, 0.03])
+def test_below_the_rolling_onset_an_edem_sphere_does_not_creep_at_any_timestep(longgu31, seed_steel, dt_fraction):
+    # a constant rolling torque that only opposes the spin the particle already has lets a
+    # steady drive turn it a little every step: 0.0099 rad in 0.5 s at 0.3 Rayleigh times, 10x
+    # less at 0.03 (linear in dt). Resisting the spin the step would leave holds it still; 1e-9
+    # rad over 0.5 s is a millionth of that creep and far above rounding (~1e-19 seen)
+    angle = 0.7 * math.degrees(math.atan(seed_steel.rolling_friction))
+    held = incline_hold(longgu31, ContactModel(rolling="edem"), angle, hold_s=0.5, dt_fraction=dt_fraction)
+    assert abs(held.rotation_rad) < 1e-9 and abs(held.downslope_travel_m) < 1e-9
+
+
+def test_below_the_rolling_onset_an_edem_clump_does_not_creep(longgu31):
+    from shapes.builders import elongated_seed
+
+    mu_r = longgu31.pair("seed", "steel").rolling_friction
+    template = elongated_seed(0.75e-3, 1.5, longgu31.material("seed").density_kg_m3)
+    held = incline_hold(longgu31, ContactModel(rolling="edem"), 0.5 * math.degrees(math.atan(mu_r)), hold_s=0.3,
+                        dt_fraction=0.3, template=template)
+    assert abs(held.rotation_rad) < 1e-9 and abs(held.downslope_travel_m) < 1e-9

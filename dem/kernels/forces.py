@@ -192,13 +192,19 @@ def gather_walls_kick(x, v, w, vp, wp, f, t, radius, mass, moment, material, loc
         if not free:  # a clump's EDEM rolling torque acts against its body's spin: body_gather_kick
             own_c[i] = c_roll
         elif rolling == ROLL_EDEM and c_roll > 0.0:
-            wm = math.sqrt(w[i, 0] ** 2 + w[i, 1] ** 2 + w[i, 2] ** 2)
-            if wm > 0.0:
-                # never more than stops the spin in one step (else it flips every step)
-                c = min(c_roll, moment[i] * wm / dt)
-                tx -= c * w[i, 0] / wm
-                ty -= c * w[i, 1] / wm
-                tz -= c * w[i, 2] / wm
+            # against the spin the other torques leave after this step's kicks (w is the half-step
+            # spin; the torque acts on it over dt), and never more than stops it. Against w alone,
+            # a particle at rest gets no resistance in the step a driving torque spins it up, and
+            # under a steady drive it creeps at a rate that grows with dt (dem/contact.py)
+            ux = w[i, 0] + dt * tx / moment[i]
+            uy = w[i, 1] + dt * ty / moment[i]
+            uz = w[i, 2] + dt * tz / moment[i]
+            um = math.sqrt(ux * ux + uy * uy + uz * uz)
+            if um > 0.0:
+                c = min(c_roll, moment[i] * um / dt)
+                tx -= c * ux / um
+                ty -= c * uy / um
+                tz -= c * uz / um
         if locked[i]:  # a held rotation has no torque to predict a spin from
             tx = ty = tz = 0.0
         f[i, 0] = fx
