@@ -39,15 +39,18 @@ rolling    one of ROLLING_MODELS:
   "edem"     EDEM's standard rolling friction (default, the paper's engine):
              tau_i = -mu_r F_n^rep R_i w_i/|w_i|, w_i particle i's own angular velocity,
              R_i the distance from its centre to the contact point. Each particle's summed
-             rolling torque C acts against the spin u its other torques leave after the step
-             (u = w_i + dt tau_other / I_i; clumps: their angular momentum) and is limited to
-             what stops u: |tau_r| = min(C, I_i |u| / dt). Below the rolling onset
-             (|tau_other| < C) a particle at rest so stays at rest. Against w_i alone, as
-             written, a particle at rest gets no resistance in the step a drive spins it up:
-             under a steady drive it creeps at a mean spin ~ |tau_other| dt / (2 I), so a pile
-             flattens more the larger the step (a seed held at 70% of its rolling onset on
-             steel turned 0.0099 / 0.0033 / 0.00099 rad in 0.5 s at 0.3 / 0.1 / 0.03 of the
-             Rayleigh time, and 1e-19 rad with u; tests/test_dem_incline.py).
+             rolling torque C is limited so that in one step it cannot more than stop w_i
+             (a constant torque otherwise flips w_i back and forth every step). As written,
+             the torque resists only the spin a particle already has: a particle at rest gets
+             none in the step a drive spins it up, so under a steady drive below the rolling
+             onset it creeps, at a mean spin ~ |tau_drive| dt / (2 I) that grows with dt. A
+             seed held at 70% of its rolling onset on steel turned 0.0099 / 0.0033 / 0.00099
+             rad in 0.5 s at 0.3 / 0.1 / 0.03 of the Rayleigh time (tests/test_dem_incline.py),
+             and piles flatten more the larger the step (README).
+  "edem-hold" the same torque against the spin its other torques leave after the step,
+             u = w_i + dt tau_other / I_i (clumps: their angular momentum), limited to what
+             stops u: |tau_r| = min(C, I_i |u| / dt). Below the onset a particle at rest stays
+             at rest (1e-19 rad in the test above), at any dt.
   "relative" Ai et al. (2011) type A, EDEM's RVD, LIGGGHTS's `cdt`: w_r = (w_i - w_j) projected
              on the tangent plane, tau_i = -mu_r F_n^el R* w_r/|w_r| = -tau_j, with the elastic
              Hertz force F_n^el as LIGGGHTS does.
@@ -72,7 +75,7 @@ import numpy as np
 
 from dem.materials import MaterialSet
 
-ROLLING_MODELS = {"off": 0, "edem": 1, "relative": 2, "epsd": 3}
+ROLLING_MODELS = {"off": 0, "edem": 1, "relative": 2, "epsd": 3, "edem-hold": 4}
 COHESION_MODELS = {"off": 0, "sjkr": 1}
 
 # Column layout of the pair table (table[mat_i, mat_j, column]). P_COHESION: SJKR k (J/m^3,

@@ -10,6 +10,7 @@ import pytest
 
 from dem.contact import ContactModel
 from dem.rigs.incline import incline_hold
+from dem.timestep import rayleigh_time
 
 HALF_DEG = 0.5
 
@@ -45,21 +46,30 @@ def test_without_rolling_resistance_a_sphere_rolls_on_any_slope(longgu31):
 
 
 @pytest.mark.parametrize("dt_fraction", [0.3, 0.03])
-def test_below_the_rolling_onset_an_edem_sphere_does_not_creep_at_any_timestep(longgu31, seed_steel, dt_fraction):
-    # a constant rolling torque that only opposes the spin the particle already has lets a
-    # steady drive turn it a little every step: 0.0099 rad in 0.5 s at 0.3 Rayleigh times, 10x
-    # less at 0.03 (linear in dt). Resisting the spin the step would leave holds it still; 1e-9
-    # rad over 0.5 s is a millionth of that creep and far above rounding (~1e-19 seen)
+def test_below_the_rolling_onset_edem_creeps_in_proportion_to_dt_and_edem_hold_does_not(longgu31, seed_steel,
+                                                                                         dt_fraction):
+    # EDEM's formula resists only the spin a particle has: each step the torque stops the spin
+    # the last step's drive gave, while this step's drive (the contact's friction force m g sin a
+    # at lever arm R about the centre, I = 2/5 m R^2) adds as much again. The sphere keeps the
+    # spin g sin(a) dt / (0.4 R) and turns that times the hold; 10% covers the ramp into the hold
+    # and the spring's response. "edem-hold" resists the spin the step would leave: 1e-9 rad is a
+    # millionth of the creep at 0.3 and far above rounding (~1e-19 seen)
     angle = 0.7 * math.degrees(math.atan(seed_steel.rolling_friction))
-    held = incline_hold(longgu31, ContactModel(rolling="edem"), angle, hold_s=0.5, dt_fraction=dt_fraction)
+    hold = 0.5
+    creeping = incline_hold(longgu31, ContactModel(rolling="edem"), angle, hold_s=hold, dt_fraction=dt_fraction)
+    held = incline_hold(longgu31, ContactModel(rolling="edem-hold"), angle, hold_s=hold, dt_fraction=dt_fraction)
+    assert not creeping.moved
+    dt = dt_fraction * rayleigh_time(creeping.radius_m, longgu31.material("seed"))
+    expected = 9.81 * math.sin(math.radians(angle)) * dt / (0.4 * creeping.radius_m) * hold
+    assert abs(creeping.rotation_rad) == pytest.approx(expected, rel=0.1)
     assert abs(held.rotation_rad) < 1e-9 and abs(held.downslope_travel_m) < 1e-9
 
 
-def test_below_the_rolling_onset_an_edem_clump_does_not_creep(longgu31):
+def test_below_the_rolling_onset_an_edem_hold_clump_does_not_creep(longgu31):
     from shapes.builders import elongated_seed
 
     mu_r = longgu31.pair("seed", "steel").rolling_friction
     template = elongated_seed(0.75e-3, 1.5, longgu31.material("seed").density_kg_m3)
-    held = incline_hold(longgu31, ContactModel(rolling="edem"), 0.5 * math.degrees(math.atan(mu_r)), hold_s=0.3,
-                        dt_fraction=0.3, template=template)
+    held = incline_hold(longgu31, ContactModel(rolling="edem-hold"), 0.5 * math.degrees(math.atan(mu_r)),
+                        hold_s=0.3, dt_fraction=0.3, template=template)
     assert abs(held.rotation_rad) < 1e-9 and abs(held.downslope_travel_m) < 1e-9

@@ -16,7 +16,7 @@ import math
 
 from numba import njit, prange
 
-from dem.kernels.laws import ROLL_EDEM, contact_law, wall_contact_law
+from dem.kernels.laws import ROLL_EDEM, ROLL_EDEM_HOLD, contact_law, wall_contact_law
 
 WALL_PLANE, WALL_CYLINDER = 0, 1
 # wall geometry row: plane    -> point (0:3), unit normal (3:6)
@@ -191,14 +191,18 @@ def gather_walls_kick(x, v, w, vp, wp, f, t, radius, mass, moment, material, loc
             fz -= s * vp[i, 2]
         if not free:  # a clump's EDEM rolling torque acts against its body's spin: body_gather_kick
             own_c[i] = c_roll
-        elif rolling == ROLL_EDEM and c_roll > 0.0:
-            # against the spin the other torques leave after this step's kicks (w is the half-step
-            # spin; the torque acts on it over dt), and never more than stops it. Against w alone,
-            # a particle at rest gets no resistance in the step a driving torque spins it up, and
-            # under a steady drive it creeps at a rate that grows with dt (dem/contact.py)
-            ux = w[i, 0] + dt * tx / moment[i]
-            uy = w[i, 1] + dt * ty / moment[i]
-            uz = w[i, 2] + dt * tz / moment[i]
+        elif (rolling == ROLL_EDEM or rolling == ROLL_EDEM_HOLD) and c_roll > 0.0:
+            # edem: against the spin w the particle has (EDEM's formula), never more than stops it
+            # in one step (else it flips every step). edem-hold: against the spin its other
+            # torques leave after this step's kicks (w is the half-step spin, the torque acts on
+            # it over dt), so a particle held below its rolling onset stays at rest; against w
+            # alone it gets no resistance in the step a drive spins it up and creeps at a rate
+            # that grows with dt (dem/contact.py)
+            ux, uy, uz = w[i, 0], w[i, 1], w[i, 2]
+            if rolling == ROLL_EDEM_HOLD:
+                ux += dt * tx / moment[i]
+                uy += dt * ty / moment[i]
+                uz += dt * tz / moment[i]
             um = math.sqrt(ux * ux + uy * uy + uz * uz)
             if um > 0.0:
                 c = min(c_roll, moment[i] * um / dt)

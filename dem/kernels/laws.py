@@ -19,7 +19,7 @@ from numba import njit
 
 from dem.contact import P_BETA, P_COHESION, P_ESTAR, P_ETA_R, P_GSTAR, P_MU_R, P_MU_S, P_VISCOUS_TIME
 
-ROLL_OFF, ROLL_EDEM, ROLL_RELATIVE, ROLL_EPSD = 0, 1, 2, 3
+ROLL_OFF, ROLL_EDEM, ROLL_RELATIVE, ROLL_EPSD, ROLL_EDEM_HOLD = 0, 1, 2, 3, 4
 _SQRT_5_6 = math.sqrt(5.0 / 6.0)
 
 
@@ -99,7 +99,7 @@ def contact_law(nx, ny, nz, delta, a_i, a_j, r_star, m_star,
     c_i = 0.0
     c_j = 0.0
     mu_r = table[mi, mj, P_MU_R]
-    if rolling == ROLL_EDEM:
+    if rolling == ROLL_EDEM or rolling == ROLL_EDEM_HOLD:
         c_i = mu_r * fn_pos * a_i
         c_j = mu_r * fn_pos * a_j
     elif rolling == ROLL_RELATIVE or rolling == ROLL_EPSD:

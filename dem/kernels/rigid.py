@@ -114,8 +114,10 @@ def body_gather_kick(X, V, L, q, F, T, mass, inertia, dt, gravity, body_start, b
     1/2 rho_air C_d A (kg/m), A the frontal area of the volume-equivalent sphere, applied at the
     centre of mass (no torque) with V, the velocity its spheres' contacts were computed with;
     empty without air. roll_c: per sphere its EDEM rolling magnitude (gather_walls_kick's own_c);
-    with rolling == 1 (edem) their sum acts against the angular momentum the body would have
-    after this step's kicks, limited so that one step never more than stops it, as for a sphere."""
+    with rolling == 1 (edem) their sum acts against the body's own spin w, limited so that one
+    step never more than stops it (the component of L along w, over dt), as for a sphere; with
+    rolling == 4 (edem-hold) against the angular momentum the body would have after this step's
+    kicks, limited to what stops it."""
     nb = X.shape[0]
     air = drag.shape[0] != 0
     for b in prange(nb):
@@ -135,20 +137,27 @@ def body_gather_kick(X, V, L, q, F, T, mass, inertia, dt, gravity, body_start, b
             tx += t[k, 0] + ry * f[k, 2] - rz * f[k, 1]
             ty += t[k, 1] + rz * f[k, 0] - rx * f[k, 2]
             tz += t[k, 2] + rx * f[k, 1] - ry * f[k, 0]
-        if rolling == 1:
+        if rolling == 1 or rolling == 4:  # edem, edem-hold (dem/kernels/laws.py codes)
             c_roll = 0.0
             for r in range(body_start[b], body_start[b + 1]):
                 c_roll += roll_c[body_rows[r]]
-            # against the angular momentum the other torques leave after this step's kicks (L is
-            # the half-step one; the torque acts on it over dt), never more than stops it: as for
-            # a sphere (gather_walls_kick), where L and the spin are parallel
-            lx, ly, lz = L[b, 0] + dt * tx, L[b, 1] + dt * ty, L[b, 2] + dt * tz
-            lm = math.sqrt(lx * lx + ly * ly + lz * lz)
-            if c_roll > 0.0 and lm > 0.0:
-                c = min(c_roll, lm / dt)
-                tx -= c * lx / lm
-                ty -= c * ly / lm
-                tz -= c * lz / lm
+            if rolling == 1:  # against the body's own spin w: stop at most the part of L along it
+                k0 = body_rows[body_start[b]]
+                wm = math.sqrt(w[k0, 0] ** 2 + w[k0, 1] ** 2 + w[k0, 2] ** 2)
+                if c_roll > 0.0 and wm > 0.0:
+                    ux, uy, uz = w[k0, 0] / wm, w[k0, 1] / wm, w[k0, 2] / wm
+                    c = min(c_roll, max(L[b, 0] * ux + L[b, 1] * uy + L[b, 2] * uz, 0.0) / dt)
+                    tx -= c * ux
+                    ty -= c * uy
+                    tz -= c * uz
+            else:  # against the angular momentum the other torques leave after this step's kicks
+                lx, ly, lz = L[b, 0] + dt * tx, L[b, 1] + dt * ty, L[b, 2] + dt * tz
+                lm = math.sqrt(lx * lx + ly * ly + lz * lz)
+                if c_roll > 0.0 and lm > 0.0:
+                    c = min(c_roll, lm / dt)
+                    tx -= c * lx / lm
+                    ty -= c * ly / lm
+                    tz -= c * lz / lm
         F[b, 0], F[b, 1], F[b, 2] = fx, fy, fz
         T[b, 0], T[b, 1], T[b, 2] = tx, ty, tz
         h = 0.5 * dt / mass[b]
