@@ -60,23 +60,15 @@ class ModelSpec:
     def cohesive(self) -> bool:
         return self.model.cohesion != "off" and any(p.cohesion_energy_density > 0 for p in self.materials.pairs.values())
 
-    @property
-    def viscoelastic(self) -> bool:
-        return any(p.viscous_time_s > 0 for p in self.materials.pairs.values())
-
     def dt_fraction(self, requested: float) -> float:
-        """The timestep (in Rayleigh times) a rig should use. The Rayleigh bound ignores two things.
-        The cohesive pull presses contacts far deeper (7.5 um instead of 0.24 um for a seed at
-        rest at k = 2e5) and stiffer: at 0.3 a tilted cohesive seed spins up (dem/rigs/battery.py
-        found it), at 0.1 it holds up to k = 5e5 J/m3. The viscoelastic term adds damping, and an
-        explicit step's stable size falls as the damping ratio grows (2/w (sqrt(1 + z^2) - z) for
-        a damped oscillator). A blind-benchmark twin at A = 1.78e-5 s (results/bench-diagnose-
-        seed1.json, failed_cases) blew up in its bulk-density pour at 0.3 after about 2,800 steps,
-        from 0.3 to 4,000 m/s within 400 steps. The same pour ran at 0.25 and 0.2, and at 0.3
-        without the term or with the relative rolling model; 0.2 keeps a margin."""
-        if self.cohesive:
-            return min(requested, 0.1)
-        return min(requested, 0.2) if self.viscoelastic else requested
+        """The timestep (in Rayleigh times) a rig should use: the Rayleigh bound ignores the
+        cohesive pull, which presses contacts far deeper (7.5 um instead of 0.24 um for a seed at
+        rest at k = 2e5) and stiffer; at 0.3 a tilted cohesive seed spins up (dem/rigs/battery.py
+        found it), at 0.1 it holds up to k = 5e5 J/m3. Caveat, measured 2026-12-18: the bulk
+        tests' responses depend on the timestep (EDEM rolling creeps in proportion to it,
+        dem/contact.py; README "Rolling friction creeps"), so a cohesive spec's bulk responses
+        differ from the baseline's by the timestep change as well as by the cohesion."""
+        return min(requested, 0.1) if self.cohesive else requested
 
     def label(self) -> str:
         return "baseline" if not self.effects else " + ".join(f"{n}={v:g}" for n, v in self.effects)

@@ -334,21 +334,3 @@ def test_seed_pour_and_make_simulation(longgu31):
     sim = make_simulation(spec, spheres([[0, 0, 0]], R, 1200.0, 0), [], dt_fraction=0.1)
     assert sim.air == Air(0.47) and sim._drag[0] == pytest.approx(0.5 * 1.205 * 0.47 * math.pi * R**2)
 
-
-def test_a_viscoelastic_twin_that_blew_up_at_0_3_rayleigh_times_pours_at_the_rigs_timestep():
-    # the blind benchmark's failed case (results/bench-diagnose-seed1.json, failed_cases): its
-    # bulk-density pour diverged (4e3 m/s by step ~3,200) at 0.3 Rayleigh times; the rigs now
-    # step viscoelastic specs at 0.2 (ModelSpec.dt_fraction), where the same pour settles
-    from dem.rigs import battery
-    from dem.rigs.twin import BatterySimulator
-
-    theta = {"seed-seed.static_friction": 0.5339361666912668, "seed-seed.rolling_friction": 0.02389173615795228,
-             "seed-seed.restitution": 0.3956391049585936, "seed-steel.static_friction": 0.5613497611860219,
-             "seed-steel.rolling_friction": 0.03539038734964924, "seed-steel.restitution": 0.453704692666125}
-    spec = BatterySimulator("seed", size="small").spec(theta, {"viscoelastic": 1.7819599178897653e-05})
-    assert spec.viscoelastic and spec.dt_fraction(0.3) == 0.2 and spec.dt_fraction(0.15) == 0.15
-    assert not BatterySimulator("seed", size="small").spec(theta, {}).viscoelastic
-    density = battery.TESTS["bulk_density"].run(spec, seed=2004, size="small")["density_kg_m3"]
-    # a poured bed of equal spheres: solid fraction between very loose (~0.5) and random close (~0.64)
-    rho = spec.materials.material("seed").density_kg_m3
-    assert 0.5 * rho < density < 0.66 * rho

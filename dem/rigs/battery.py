@@ -333,8 +333,8 @@ def _build_tests() -> dict[str, LabTest]:
 TESTS: dict[str, LabTest] = _build_tests()
 # The battery's protocol version: part of every stored run's stage (app/gap.py), so a store
 # filled under an earlier protocol is not mixed with new runs. Bump it when a rig's protocol
-# changes what a run returns. 2: viscoelastic specs step at 0.2 Rayleigh times (ModelSpec.dt_fraction).
-PROTOCOL = 2
+# changes what a run returns.
+PROTOCOL = 1
 # the paper's calibration evidence: its angle of repose and its single-particle tests
 # (the paper's drop test used one height, which it does not give: the middle one here; the other
 # heights are held out, where a speed-dependent restitution shows)
