@@ -36,4 +36,6 @@ def test_sides_agree_and_seeds_agree(piles):
     assert abs(sides1.angle_deg - sides2.angle_deg) < 1.5
     # at rest when read: kinetic energy below 0.1% of lifting every seed by one diameter
     assert max(rest1, rest2) < 1e-3
-    assert first.toe_radius_m > 0.5 * SCHEDULE.cylinder_inner_diameter_m  # it spread out of the cylinder
+    # it spread out of the cylinder: the toe lies well beyond the cylinder wall (a column left
+    # standing, as `edem-hold` leaves one, has its toe at the wall, 0.5 D + 0.5 d)
+    assert first.toe_radius_m > 0.5 * SCHEDULE.cylinder_inner_diameter_m + 4 * 1.5e-3
