@@ -84,14 +84,35 @@ class RunSpec:
     ke_every_s: float
 
     def build(self) -> LiftingCylinderTest:
-        s = self.settings
-        test = LiftingCylinderTest(self.materials, self.model, n_particles=int(s.n_particles), seed=int(s.seed),
-                                   component=s.component, radius_m=float(self.radius_m),
-                                   radius_sd_m=float(s.radius_sd_mm) * 1e-3, geometry=s.geometry(),
-                                   dt_fraction=float(s.dt_fraction), pour=self.pour)
-        if s.threads:
-            test.sim.threads = int(s.threads)  # Simulation's own thread-count setting
-        return test
+        return build_test(self.materials, self.model, self.settings, self.radius_m, self.pour)
+
+
+def build_test(materials: MaterialSet, model: ContactModel, settings, radius_m: float,
+               pour: Pour | None = None) -> LiftingCylinderTest:
+    """The lifting-cylinder test a PileSettings describes (bad settings raise ValueError)."""
+    s = settings
+    test = LiftingCylinderTest(materials, model, n_particles=int(s.n_particles), seed=int(s.seed),
+                               component=s.component, radius_m=float(radius_m),
+                               radius_sd_m=float(s.radius_sd_mm) * 1e-3, geometry=s.geometry(),
+                               dt_fraction=float(s.dt_fraction), pour=pour)
+    if s.threads:
+        test.sim.threads = int(s.threads)  # Simulation's own thread-count setting
+    return test
+
+
+def run_info(test: LiftingCylinderTest) -> dict:
+    """What a host tells the runner when a run has started."""
+    return {"n": int(test.sim.state.n), "phase": test.phase}
+
+
+def _in_id_order(ids: np.ndarray, values: np.ndarray, dtype) -> np.ndarray:
+    """Per-row values in particle-id order (the engine re-sorts rows spatially). ids are 0..n-1
+    unless particles were removed: then sort them."""
+    if ids.max() == len(ids) - 1:
+        out = np.empty(values.shape, dtype=dtype)
+        out[ids] = values
+        return out
+    return values[np.argsort(ids)].astype(dtype)
 
 
 class PileEngine:
@@ -130,24 +151,12 @@ class PileEngine:
             self.emit("ke", (t, ke))
         if not (want_frame or want_rec):
             return
-        # rows in id order (the engine re-sorts rows spatially); clump spheres are drawn as the
-        # spheres they are, at the positions the body layer gave them this step
-        # (ids are 0..n-1 unless particles were removed: then sort them)
-        order = None if state.ids.max() == state.n - 1 else np.argsort(state.ids)
-        if order is None:
-            pos = np.empty((state.n, 3), dtype=np.float32)
-            pos[state.ids] = state.x
-        else:
-            pos = state.x[order].astype(np.float32)
+        # clump spheres are drawn as the spheres they are, at the positions the body layer gave
+        # them this step
+        pos = _in_id_order(state.ids, state.x, np.float32)
         if self._radii is None or force:
-            if order is None:
-                self._radii = np.empty(state.n, dtype=np.float32)
-                self._mat = np.empty(state.n, dtype=np.int8)
-                self._radii[state.ids] = state.radius
-                self._mat[state.ids] = state.material
-            else:
-                self._radii = state.radius[order].astype(np.float32)
-                self._mat = state.material[order].astype(np.int8)
+            self._radii = _in_id_order(state.ids, state.radius, np.float32)
+            self._mat = _in_id_order(state.ids, state.material, np.int8)
         self._seq += 1
         frame = Frame(seq=self._seq, step=int(step), time_s=float(t), phase=self.test.phase, positions_m=pos,
                       radii_m=self._radii, cylinder_base_m=sim.walls.geom[1, 0:3].copy(),
@@ -255,7 +264,7 @@ class ThreadHost:
         engine = PileEngine(test, spec, on_event, self._commands)
         self._thread = threading.Thread(target=engine.run, name="reposelab-pile-engine", daemon=True)
         self._thread.start()
-        return {"n": int(test.sim.state.n), "phase": test.phase}
+        return run_info(test)
 
     def send(self, cmd: str, arg=None) -> None:
         self._commands.put((cmd, arg))
@@ -322,7 +331,7 @@ def _worker(conn) -> None:
         except Exception as err:
             emit("failed", explain(err))
             continue
-        emit("started", {"n": int(test.sim.state.n), "phase": test.phase})
+        emit("started", run_info(test))
         PileEngine(test, arg, emit, commands).run()
 
 

@@ -29,7 +29,7 @@ import numba
 
 from app.gui.contacts import ContactsModel
 from app.gui.engine import PileRunner, PileSettings
-from dem.rigs.lifting_cylinder import LiftingCylinderTest
+from app.gui.engine_host import build_test
 
 
 def _rate(times: list[tuple[float, int]], warmup: int) -> float:
@@ -41,10 +41,7 @@ def _rate(times: list[tuple[float, int]], warmup: int) -> float:
 
 
 def bare(c: ContactsModel, settings: PileSettings, steps: int, warmup: int) -> float:
-    test = LiftingCylinderTest(c.materials, c.contact_model(), n_particles=settings.n_particles, seed=settings.seed,
-                               radius_m=c.seed_radius_m(), geometry=settings.geometry())
-    if settings.threads:
-        test.sim.threads = int(settings.threads)  # as the runner's RunSpec sets it
+    test = build_test(c.materials, c.contact_model(), settings, c.seed_radius_m())  # as the runner builds it
     times = []
 
     def should_stop():
