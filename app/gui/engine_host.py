@@ -11,9 +11,10 @@ Why a process for the lab: numba's OpenMP layer (GNU libgomp) gives every thread
 parallel kernel a thread team of its own, and once a process holds more OpenMP threads than it
 has cores, libgomp cuts every team's spin-wait to a few hundred iterations. Each of the many
 parallel loops of a step then waits for a futex wake-up. Measured on this project's 2-core
-machine (`python -m app.gui.overhead`): 2,000 seeds ran at about 6,800 steps/s on the main
-thread or on a fresh thread alone, and at about 3,000 steps/s on a thread once the main thread
-had launched one kernel. The lab's own process launches kernels (building the test, templates,
+machine with `reposelab bench gui` (2,000 seeds, 2 threads): 5,045 steps/s on the main thread,
+2,455 on a thread of a process whose main thread had launched kernels, 4,900 in a worker
+process. A one-off script (2026-12-18) showed a fresh thread alone as fast as the main thread
+(6,747 and 6,851 steps/s). The lab's own process launches kernels (building the test, templates,
 calibration stages, the gap diagnosis), so the engine gets a process of its own, with its own GIL
 as well.
 
