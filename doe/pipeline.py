@@ -269,24 +269,34 @@ def response_surface(region: pd.DataFrame, simulate: Simulate,
     runs = _replicated_runs(design, replicates, seed, "surface", held_values, seed)
     done = run_table(runs, simulate, _stage(calibration, "surface"), names + list(held_values), store, executor)
     y = _pick_response(done, list(runs.columns), response)
-    coded = to_coded(done, fs)
-    full = fit_model(coded, y, quadratic_terms(names), factors=fs, replicate_columns=names)
+    out = fit_surface(done, region, y, alpha=alpha, eliminate=eliminate)
+    _store_tables(store, calibration, {
+        "surface_runs": done, "surface_anova": out.anova, "surface_statistics": out.statistics,
+        "surface_coefficients": out.coefficients, "surface_actual_coefficients": out.actual_coefficients,
+        "surface_reduced_anova": out.reduced_anova, "surface_reduced_coefficients": out.reduced_coefficients,
+        "surface_reduced_actual_coefficients": out.reduced_actual_coefficients,
+        "surface_elimination": out.elimination})
+    return out
+
+
+def fit_surface(runs: pd.DataFrame, region: pd.DataFrame, response: str, alpha: float = 0.05,
+                eliminate: bool = True) -> ResponseSurface:
+    """The full quadratic over `region` fitted to `runs` (actual factor values and `response`), and
+    its hierarchical backward reduction. Replicates are the runs that share every factor value."""
+    fs = as_factors(region)
+    names = [f.name for f in fs]
+    coded = to_coded(runs, fs)
+    full = fit_model(coded, response, quadratic_terms(names), factors=fs, replicate_columns=names)
     if eliminate:
-        reduced, steps = backward_eliminate(coded, y, quadratic_terms(names), alpha, factors=fs,
+        reduced, steps = backward_eliminate(coded, response, quadratic_terms(names), alpha, factors=fs,
                                             replicate_columns=names)
     else:
         reduced, steps = full, pd.DataFrame(columns=["step", "removed", "p", "alpha"])
-    out = ResponseSurface(runs=done, anova=full.anova, statistics=full.statistics,
-                          coefficients=full.coefficients, actual_coefficients=full.actual_coefficients,
-                          reduced_anova=reduced.anova, reduced_statistics=reduced.statistics,
-                          reduced_coefficients=reduced.coefficients,
-                          reduced_actual_coefficients=reduced.actual_coefficients, elimination=steps)
-    _store_tables(store, calibration, {
-        "surface_runs": done, "surface_anova": full.anova, "surface_statistics": full.statistics,
-        "surface_coefficients": full.coefficients, "surface_actual_coefficients": full.actual_coefficients,
-        "surface_reduced_anova": reduced.anova, "surface_reduced_coefficients": reduced.coefficients,
-        "surface_reduced_actual_coefficients": reduced.actual_coefficients, "surface_elimination": steps})
-    return out
+    return ResponseSurface(runs=runs, anova=full.anova, statistics=full.statistics,
+                           coefficients=full.coefficients, actual_coefficients=full.actual_coefficients,
+                           reduced_anova=reduced.anova, reduced_statistics=reduced.statistics,
+                           reduced_coefficients=reduced.coefficients,
+                           reduced_actual_coefficients=reduced.actual_coefficients, elimination=steps)
 
 
 def optimum(coefficients: pd.DataFrame, region: pd.DataFrame, target: float, rule: str = "nearest_centre",
@@ -304,8 +314,10 @@ def optimum(coefficients: pd.DataFrame, region: pd.DataFrame, target: float, rul
 def verification(region: pd.DataFrame, point: pd.DataFrame, simulate: Simulate, target: float,
                  held: Mapping[str, float] | pd.DataFrame | None = None, replicates: int = 3,
                  response: str | None = None, seed: int = 0, calibration: str = "calibration",
-                 store: RunStore | None = None, executor: Executor | None = None) -> Verification:
-    """Rerun the chosen point with `replicates` seeds; the band is mean +- 2 sd."""
+                 store: RunStore | None = None, executor: Executor | None = None,
+                 round_number: int = 1) -> Verification:
+    """Rerun the chosen point with `replicates` seeds; the band is mean +- 2 sd. Each round of a
+    refined verification (`refine_verification`) draws its own seeds and has its own store stage."""
     fs = as_factors(region)
     names = [f.name for f in fs]
     missing = [n for n in names if n not in point.columns]
@@ -314,10 +326,13 @@ def verification(region: pd.DataFrame, point: pd.DataFrame, simulate: Simulate, 
     held_values = _held_mapping(held)
     if replicates < 1:
         raise ValueError(f"replicates must be at least 1, got {replicates}")
+    if round_number < 1:
+        raise ValueError(f"round_number must be at least 1, got {round_number}")
     base = {n: float(point[n].iloc[0]) for n in names} | held_values
-    runs = pd.DataFrame([{"replicate": r, "seed": run_seed(seed, "verification", 1, r), **base}
+    runs = pd.DataFrame([{"replicate": r, "seed": run_seed(seed, "verification", round_number, r), **base}
                          for r in range(1, replicates + 1)])
-    done = run_table(runs, simulate, _stage(calibration, "verification"), list(base), store, executor)
+    stage = "verification" if round_number == 1 else f"verification{round_number}"
+    done = run_table(runs, simulate, _stage(calibration, stage), list(base), store, executor)
     y = _pick_response(done, list(runs.columns), response)
     mean = float(done[y].mean())
     sd = float(done[y].std(ddof=1)) if replicates > 1 else np.nan
@@ -328,8 +343,73 @@ def verification(region: pd.DataFrame, point: pd.DataFrame, simulate: Simulate, 
         "target": float(target), "error": mean - target,
         "relative_error_percent": 100 * abs(mean - target) / abs(target),
     }])
-    _store_tables(store, calibration, {"verification_runs": done, "verification_summary": summary})
+    suffix = "" if round_number == 1 else str(round_number)
+    _store_tables(store, calibration, {f"verification{suffix}_runs": done,
+                                       f"verification{suffix}_summary": summary})
     return Verification(runs=done, summary=summary)
+
+
+@dataclass(frozen=True)
+class RefinedVerification:
+    rounds: list[Verification]     # every round in order; the last one is the calibration's verification
+    points: list[pd.DataFrame]     # the point each round verified (one-row tables, with "predicted")
+    table: pd.DataFrame            # round, factor values, predicted, mean, sd, n, error, within_tolerance
+    notes: list[str]
+
+
+def refine_verification(surface: ResponseSurface, region: pd.DataFrame, point: pd.DataFrame, simulate: Simulate,
+                        target: float, solve, held: Mapping[str, float] | pd.DataFrame | None = None,
+                        replicates: int = 3, tolerance: float = 1.0, max_rounds: int = 1, alpha: float = 0.05,
+                        response: str | None = None, seed: int = 0, calibration: str = "calibration",
+                        store: RunStore | None = None, executor: Executor | None = None) -> RefinedVerification:
+    """Verify `point`; while the verification mean misses `target` by more than `tolerance`, pool
+    every verification pile so far with the surface's runs, refit the surface, solve it again with
+    `solve(surface) -> one-row point table` and verify the new point with fresh seeds, for at most
+    `max_rounds` rounds after the first.
+
+    Why pooling and not a Newton step on the miss: a verification mean carries its seeds' noise
+    (sd / sqrt(replicates)); stepping by the whole miss chases that noise, while a refit weighs the
+    verification piles against the surface's own, as data. Each round's seeds are new, so a round
+    never reuses the piles it is judged by. The rounds stop early at a pass, which favours a pass;
+    every round is reported so the reader can see it.
+    """
+    if max_rounds < 0:
+        raise ValueError(f"max_rounds must be >= 0, got {max_rounds}")
+    if not tolerance > 0:
+        raise ValueError(f"tolerance must be > 0, got {tolerance}")
+    names = [f.name for f in as_factors(region)]
+    common = dict(held=held, replicates=replicates, response=response, seed=seed, calibration=calibration,
+                  store=store, executor=executor)
+    rounds, points, notes = [], [point], []
+    v = verification(region, point, simulate, target, round_number=1, **common)
+    rounds.append(v)
+    while abs(float(v.summary["error"].iloc[0])) > tolerance and len(rounds) <= max_rounds:
+        y = _pick_response(surface.runs, ["std_order", "replicate", "seed"] + names + list(_held_mapping(held)),
+                           response)
+        pooled = pd.concat([surface.runs] + [r.runs for r in rounds], ignore_index=True)
+        refit = fit_surface(pooled, region, y, alpha=alpha)
+        new_point = solve(refit)
+        moved = max(abs(float(new_point[n].iloc[0]) - float(points[-1][n].iloc[0])) for n in names)
+        notes.append(f"verification round {len(rounds)} missed {target:g} by "
+                     f"{float(v.summary['error'].iloc[0]):+.2f} (tolerance {tolerance:g}): refit the surface with "
+                     f"its {sum(len(r.runs) for r in rounds)} verification piles pooled, new point "
+                     + ", ".join(f"{n} {float(new_point[n].iloc[0]):.4g}" for n in names)
+                     + f" (predicted {float(new_point['predicted'].iloc[0]):.2f})")
+        if moved == 0.0:
+            notes.append("the refit surface chose the same point: verification stops there")
+            break
+        points.append(new_point)
+        v = verification(region, new_point, simulate, target, round_number=len(rounds) + 1, **common)
+        rounds.append(v)
+    rows = []
+    for k, (pt, r) in enumerate(zip(points, rounds), start=1):
+        vs = r.summary.iloc[0]
+        rows.append({"round": k, **{n: float(pt[n].iloc[0]) for n in names}, "predicted": float(vs["predicted"]),
+                     "mean": float(vs["mean"]), "sd": float(vs["sd"]), "n": int(vs["n"]),
+                     "error": float(vs["error"]), "within_tolerance": bool(abs(vs["error"]) <= tolerance)})
+    table = pd.DataFrame(rows)
+    _store_tables(store, calibration, {"verification_rounds": table})
+    return RefinedVerification(rounds=rounds, points=points, table=table, notes=notes)
 
 
 def calibrate(factors, simulate: Simulate, target: float,
@@ -339,8 +419,11 @@ def calibrate(factors, simulate: Simulate, target: float,
               replicates: int = 1, verification_replicates: int = 3, alpha: float = 0.05,
               rule: str = "nearest_centre", response: str | None = None, seed: int = 0,
               calibration: str = "calibration", store: RunStore | None = None,
-              executor: Executor | None = None) -> Calibration:
+              executor: Executor | None = None, verification_tolerance: float = 1.0,
+              refine_rounds: int = 0) -> Calibration:
     """All five stages in order. Rerun with the same arguments and store to resume after a crash.
+    With `refine_rounds` > 0 a verification that misses by more than `verification_tolerance`
+    is refined (`refine_verification`); the last round is the calibration's verification.
 
     The ascent climbs if the screening mean is below the target and descends otherwise; the optimum
     uses the reduced (backward-eliminated) surface.
@@ -353,6 +436,9 @@ def calibrate(factors, simulate: Simulate, target: float,
                direction=direction, limits=limits, replicates=replicates, **common)
     rs = response_surface(a.region, simulate, held=a.held, replicates=replicates, alpha=alpha, **common)
     opt = optimum(rs.reduced_coefficients, a.region, target, rule=rule, calibration=calibration, store=store)
-    v = verification(a.region, opt.chosen, simulate, target, held=a.held, replicates=verification_replicates,
-                     **common)
-    return Calibration(screening=s, ascent=a, surface=rs, optimum=opt, verification=v)
+    refined = refine_verification(
+        rs, a.region, opt.chosen, simulate, target,
+        lambda surface: optimum(surface.reduced_coefficients, a.region, target, rule=rule).chosen,
+        held=a.held, replicates=verification_replicates, tolerance=verification_tolerance,
+        max_rounds=refine_rounds, alpha=alpha, **common)
+    return Calibration(screening=s, ascent=a, surface=rs, optimum=opt, verification=refined.rounds[-1])

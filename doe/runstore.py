@@ -113,14 +113,17 @@ class RunStore:
         return None if row is None else json.loads(row[0])
 
     def commit_run(self, key: str, stage: str, inputs: Mapping[str, float], seed: int,
-                   outputs: Mapping[str, float], started_at: str, finished_at: str) -> None:
-        """Write one completed run in its own transaction (a repeated key keeps the first)."""
+                   outputs: Mapping[str, float], started_at: str, finished_at: str,
+                   code_version: str | None = None) -> None:
+        """Write one completed run in its own transaction (a repeated key keeps the first).
+        `code_version`: the code that computed it, where that is not this store's (an import)."""
         self._db.execute("BEGIN IMMEDIATE")
         try:
             self._db.execute(
                 "INSERT OR IGNORE INTO runs VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
                 (key, stage, json.dumps(canonical_inputs(inputs)), int(seed),
-                 json.dumps(dict(outputs), default=_json_default), self.code_version, started_at, finished_at))
+                 json.dumps(dict(outputs), default=_json_default),
+                 self.code_version if code_version is None else str(code_version), started_at, finished_at))
             self._db.execute("COMMIT")
         except BaseException:
             self._db.execute("ROLLBACK")

@@ -20,6 +20,7 @@ from dem.materials import load_material_card
 CONFIG = """
 [calibration]
 n_particles = 600
+dt_fraction = 0.2          # half the steps of the seed default (0.1): this is about the procedure
 n_steps = 2
 extend_by = 1
 max_steps = 8

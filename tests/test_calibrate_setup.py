@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from app.commands.calibrate import run_calibration, write_outputs
+from app.commands.calibrate import import_results, run_calibration, write_outputs
 from dem.materials import load_card_table, load_material_card
 from dem.rigs.calibration import (PileSimulator, load_calibration_config, paper_table07, paper_table10_steps,
                                   range_flags)
@@ -41,7 +41,8 @@ def test_seed_defaults_are_table7_levels_and_table10_steps_through_the_label_swa
     assert pairs == {"A": ("seed-seed", "static_friction"), "B": ("seed-seed", "rolling_friction"),
                      "C": ("seed-seed", "restitution"), "D": ("seed-steel", "static_friction"),
                      "E": ("seed-steel", "rolling_friction"), "F": ("seed-steel", "restitution")}
-    assert cfg.target_deg == 27.34 and cfg.options["n_steps"] == 5 and cfg.options["verification_replicates"] == 3
+    assert cfg.target_deg == 27.34 and cfg.options["n_steps"] == 5 and cfg.options["verification_replicates"] == 5
+    assert cfg.options["verification_tolerance"] == 1.0 and cfg.simulator.dt_fraction == 0.1
 
 
 def test_other_components_take_their_levels_from_the_measured_ranges():
@@ -160,7 +161,10 @@ def test_the_path_runs_past_the_screening_region_until_it_brackets_the_target(tm
     assert card.pair("seed", "steel").restitution == pytest.approx(out.values["F"])  # held at Table 7's centre
     assert card.pair("cluster", "steel").static_friction == 0.59  # other pairs as in the base card
     written = load_card_table(files["card"])["calibration"]
-    assert written["verification"]["n"] == 3 and len(written["out_of_measured_range"]) == 2
+    assert written["verification"]["n"] == cfg.options["verification_replicates"]
+    assert len(written["out_of_measured_range"]) == 2
+    rounds = written["tables"]["verification_rounds"]  # one round: the first verification passed
+    assert len(out.refinement.rounds) == 1 and rounds["columns"][0] == "round" and len(rounds["rows"]) == 1
     assert written["tables"]["screening_runs"]["columns"][:3] == ["std_order", "replicate", "seed"]
     assert written["calibrated_pairs"] == ["seed-seed", "seed-steel"]
     # a mixture calibration takes the seed pairs from this card and nothing else
@@ -286,6 +290,30 @@ def test_reread_applies_the_current_reader_to_stored_piles_from_their_snapshots(
         reread_snapshot(tmp_path / "pile_x.npz")
 
 
+def test_a_calibration_resumes_from_its_output_folder_when_its_store_is_gone(tmp_path):
+    from doe.executors import SerialExecutor
+
+    # a tolerance below the law's noise: the first verification misses, so a second round runs
+    cfg = load_calibration_config("seed", overrides={"calibration": {"verification_tolerance": 0.01}})
+    cfg.simulator = LawPile(**{f.name: getattr(cfg.simulator, f.name) for f in fields(cfg.simulator)})
+    with RunStore(tmp_path / "first.sqlite") as store:
+        first = run_calibration(cfg, store, SerialExecutor(), calibration="law", log=_quiet)
+        n_piles = store.count()
+    assert len(first.refinement.rounds) == 2 and any("pooled" in n for n in first.notes)
+    write_outputs(first, tmp_path / "run")
+    with RunStore(tmp_path / "fresh.sqlite") as store:
+        assert import_results(store, tmp_path / "run", "law") == n_piles
+        again = run_calibration(cfg, store, SerialExecutor(), calibration="law", log=_quiet)
+        assert again.new_runs == 0 and again.values == first.values
+        assert again.verification.summary.equals(first.verification.summary)
+        assert import_results(store, tmp_path / "run", "law") == 0  # a second import adds nothing
+        with pytest.raises(ValueError, match="rig settings differ"):
+            import_results(store, tmp_path / "run", "seed-other")
+    with pytest.raises(ValueError, match="not a calibration output folder"):
+        with RunStore(tmp_path / "x.sqlite") as store:
+            import_results(store, tmp_path, "law")
+
+
 def test_a_diverging_pile_is_rerun_once_at_half_the_timestep_and_says_so(monkeypatch):
     import types
     from dem.measure import measure_pile_angle
@@ -311,7 +339,7 @@ def test_a_diverging_pile_is_rerun_once_at_half_the_timestep_and_says_so(monkeyp
     def always(self, values, seed, dt_fraction=None):
         raise SimulationDiverged("a particle reached 1e3 m/s", None, 10)
     monkeypatch.setattr(PileSimulator, "pile", always)
-    with pytest.raises(SimulationDiverged, match=r"seed 5, diverged at dt_fraction 0.2 and again at 0.1"):
+    with pytest.raises(SimulationDiverged, match=r"seed 5, diverged at dt_fraction 0.1 and again at 0.05"):
         sim(pd.DataFrame({"A": [0.6], "seed": [5]}))
 
 

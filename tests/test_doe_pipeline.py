@@ -8,7 +8,7 @@ import pytest
 from doe.anova import actual_coefficients
 from doe.executors import DaskExecutor, ProcessExecutor, SerialExecutor
 from doe.factors import Factor, factors_table
-from doe.pipeline import calibrate, response_surface, screening
+from doe.pipeline import calibrate, optimum, refine_verification, response_surface, screening
 from doe.synthetic import PolynomialLaw
 
 FACTORS = [Factor("mu_s", 0.4, 0.8), Factor("mu_r", 0.01, 0.09), Factor("e_pp", 0.3, 0.5),
@@ -115,3 +115,50 @@ def test_ascent_respects_physical_limits():
     with pytest.raises(ValueError, match="outside its limits"):
         ascent(fs, effects, law, target=30.0, step_sizes={"mu_r": 0.05}, limits={"mu_r": (0.0, 0.1)},
                executor=SerialExecutor())
+
+
+# A law the quadratic surface cannot see: on a face-centred design (coded levels -1, 0, 1) the cubic
+# term a^3 equals a, so the fit reads it as linear and its inverse solution misses between the points.
+CUBIC_REGION = [Factor("a", 0.0, 1.0, "1"), Factor("b", 0.0, 1.0, "1")]
+
+
+def cubic_law(runs: pd.DataFrame) -> pd.Series:
+    a = 2.0 * runs["a"].to_numpy(float) - 1.0
+    b = 2.0 * runs["b"].to_numpy(float) - 1.0
+    return pd.Series(20.0 + 6.0 * a**3 + 1.0 * b, index=runs.index, name="angle_deg")
+
+
+def _solve(region, target):
+    return lambda surface: optimum(surface.reduced_coefficients, region, target).chosen
+
+
+def test_a_missed_verification_is_refined_by_pooling_its_piles_into_the_surface():
+    region = factors_table(CUBIC_REGION)
+    rs = response_surface(region, cubic_law, executor=SerialExecutor())
+    target = 23.0
+    first = optimum(rs.reduced_coefficients, region, target).chosen
+    out = refine_verification(rs, region, first, cubic_law, target, _solve(region, target), replicates=2,
+                              tolerance=0.1, max_rounds=3, executor=SerialExecutor())
+    errors = out.table["error"].abs().tolist()
+    # the linear reading of 6 a^3 predicts 23 at a coded 0.5, where the law gives 20.75 + b
+    assert errors[0] > 1.0
+    # each round pools its piles as data beside the surface's 13, so it corrects part of the bias
+    # each time: the miss shrinks round on round, it never jumps past the target
+    assert len(out.rounds) == 4 and all(later < earlier for earlier, later in zip(errors, errors[1:]))
+    assert (out.table["error"] < 0).all()
+    seeds = [set(r.runs["seed"]) for r in out.rounds]
+    assert all(not (seeds[i] & seeds[j]) for i in range(len(seeds)) for j in range(i))  # fresh seeds each round
+    assert out.table["round"].tolist() == list(range(1, len(out.rounds) + 1))
+    assert len(out.notes) >= len(out.rounds) - 1 and "pooled" in out.notes[0]
+
+
+def test_a_verification_within_tolerance_is_not_refined():
+    region = factors_table(REGION)
+    law = PolynomialLaw.from_mapping(REGION, PLANTED)
+    rs = response_surface(region, law, executor=SerialExecutor())
+    first = optimum(rs.reduced_coefficients, region, 28.5).chosen
+    out = refine_verification(rs, region, first, law, 28.5, _solve(region, 28.5), replicates=3,
+                              tolerance=0.01, max_rounds=2, executor=SerialExecutor())
+    assert len(out.rounds) == 1 and out.notes == [] and bool(out.table["within_tolerance"].iloc[0])
+    with pytest.raises(ValueError, match="max_rounds"):
+        refine_verification(rs, region, first, law, 28.5, _solve(region, 28.5), max_rounds=-1)

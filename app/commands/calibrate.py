@@ -18,6 +18,7 @@ import html
 import json
 import math
 import os
+import re
 import sys
 import time
 from dataclasses import dataclass, replace
@@ -38,10 +39,10 @@ from doe.executors import DaskExecutor, ProcessExecutor, SerialExecutor
 from doe.factors import as_factors
 from doe.inverse import Inversion
 from doe.paper import printed_anova
-from doe.pipeline import Ascent, ResponseSurface, Screening, Verification, ascent, optimum, response_surface, \
-    screening, verification
+from doe.pipeline import Ascent, RefinedVerification, ResponseSurface, Screening, Verification, ascent, optimum, \
+    refine_verification, response_surface, screening
 from doe.report import json_safe, records, text_table
-from doe.runstore import RunStore, code_version
+from doe.runstore import RunStore, code_version, run_key, utc_now
 
 NAME = "calibrate"
 HELP = ("calibrate contact parameters against the measured angle of repose on the DEM rig "
@@ -65,7 +66,8 @@ class CalibrationOutcome:
     ascent: Ascent
     surface: ResponseSurface
     optimum: Inversion
-    verification: Verification
+    verification: Verification        # the last verification round: the calibration's verdict
+    refinement: RefinedVerification   # every verification round (one unless the first missed)
     values: dict[str, float]          # every factor: its calibrated (moving) or held value
     roles: dict[str, str]             # factor -> "calibrated" | "held"
     flags: pd.DataFrame               # dem.rigs.calibration.range_flags
@@ -309,6 +311,50 @@ def _paper_significance(config: CalibrationConfig, effects: pd.DataFrame) -> pd.
     return pd.DataFrame(rows)
 
 
+DESIGN_COLUMNS = {"seed", "std_order", "step", "replicate"}  # a run table's other columns are responses
+RUN_TABLE = re.compile(r"^(screening|ascent2?|surface|verification\d*)_runs\.csv$")
+
+
+def import_results(store: RunStore, results_dir: str | Path, calibration: str) -> int:
+    """Commit into `store` every pile that a calibration's output folder lists (its
+    `tables/*_runs.csv` keep each pile's factor values, seed and responses), under the stage it
+    ran in and the code version that ran it (summary.json), so a calibration whose store is gone
+    is resumed from its committed results instead of recomputed. Refuses a folder written for
+    another calibration name: its rig settings differ, and its piles would answer another question.
+    Returns the number of piles committed (piles already in the store are kept as they are)."""
+    folder = Path(results_dir)
+    try:
+        summary_ = json.loads((folder / "summary.json").read_text(encoding="utf-8"))
+        names = pd.read_csv(folder / "tables" / "factors.csv")["name"].astype(str).tolist()
+    except (OSError, ValueError, KeyError) as err:
+        raise ValueError(f"{folder} is not a calibration output folder (summary.json and tables/factors.csv): "
+                         f"{err}") from err
+    if summary_.get("calibration") != calibration:
+        raise ValueError(f"{folder} holds calibration {summary_.get('calibration')!r}, this one is {calibration!r}: "
+                         "the rig settings differ (component, particles, geometry, rolling model or timestep), "
+                         "so its piles cannot be reused; run with the folder's settings or without --import-results")
+    version = str(summary_.get("code_version", "unknown"))
+    now = utc_now()
+    before = store.count()
+    for path in sorted((folder / "tables").glob("*_runs.csv")):
+        m = RUN_TABLE.match(path.name)
+        if m is None:
+            continue
+        table = pd.read_csv(path)
+        missing = [c for c in names + ["seed"] if c not in table.columns]
+        if missing:
+            raise ValueError(f"{path} lacks the columns {missing}")
+        outputs = [c for c in table.columns if c not in set(names) | DESIGN_COLUMNS]
+        stage = f"{calibration}/{m.group(1)}"
+        for row in table.itertuples(index=False):
+            r = row._asdict()
+            inputs = {n: float(r[n]) for n in names}
+            seed = int(r["seed"])
+            store.commit_run(run_key(stage, inputs, seed), stage, inputs, seed, {c: r[c] for c in outputs},
+                             now, now, code_version=version)
+    return store.count() - before
+
+
 def reread_piles(store: RunStore, calibration: str, piles_dir: str | Path) -> pd.DataFrame:
     """Re-read every stored pile of `calibration` that has a snapshot in `piles_dir` with the
     current reader and amend its outputs in the store, so the stages computed from them next
@@ -384,9 +430,16 @@ def run_calibration(config: CalibrationConfig, store: RunStore, executor=None, c
         notes.append(opt_note)
 
     log(f"[{name}] verification: {opts['verification_replicates']} piles at the chosen point")
-    v = verification(region, opt.chosen, sim, target, held=held, replicates=opts["verification_replicates"],
-                     **common)
-    values = {n: float(opt.chosen[n].iloc[0]) for n in region["name"]}
+    refined = refine_verification(
+        rs, region, opt.chosen, sim, target, lambda surface: solve_optimum(surface, region, target, opts["rule"],
+                                                                         name, None)[0].chosen,
+        held=held, replicates=opts["verification_replicates"], tolerance=opts["verification_tolerance"],
+        max_rounds=opts["refine_rounds"], alpha=opts["alpha"], **common)
+    for note in refined.notes:
+        log(f"[{name}] {note}")
+    notes += refined.notes
+    v, point = refined.rounds[-1], refined.points[-1]
+    values = {n: float(point[n].iloc[0]) for n in region["name"]}
     values |= {str(n): float(x) for n, x in zip(held["name"], held["value"])}
     roles = {n: ("calibrated" if n in set(region["name"]) else "held") for n in values}
     flags = range_flags(values, config.factors, config.measured_ranges, roles)
@@ -400,7 +453,8 @@ def run_calibration(config: CalibrationConfig, store: RunStore, executor=None, c
     store_runs = store.runs(name + "/")
     run_wall = float(store_runs["wall_time_s"].sum()) if "wall_time_s" in store_runs.columns else float("nan")
     out = CalibrationOutcome(
-        name=name, config=config, screening=s, ascent=a, surface=rs, optimum=opt, verification=v, values=values,
+        name=name, config=config, screening=s, ascent=a, surface=rs, optimum=opt, verification=v,
+        refinement=refined, values=values,
         roles=roles, flags=flags, comparison=comparison, significance=significance, direction=direction,
         moving=list(a.region["name"]), second_leg=leg, surface_region=region, surface_held=held, notes=notes,
         wall_time_s=time.perf_counter() - start, run_wall_time_s=run_wall, new_runs=store.count() - before,
@@ -421,18 +475,19 @@ def summary(outcome: CalibrationOutcome) -> dict:
         "target_source": c.target_source, "n_particles": c.simulator.n_particles, "rolling": c.simulator.rolling,
         "geometry": c.simulator.settings()["geometry"],
         "values": outcome.values, "roles": outcome.roles, "moving": outcome.moving, "direction": outcome.direction,
-        "predicted_deg": float(outcome.optimum.chosen["predicted"].iloc[0]),
+        "predicted_deg": float(v["predicted"]),
         "verification": {k: v[k] for k in ("mean", "sd", "n", "band_low", "band_high", "target", "error",
                                            "relative_error_percent")},
         "verification_angles_deg": outcome.verification.runs[c.options["response"]].tolist(),
         "within_1_deg": bool(abs(v["error"]) <= 1.0),
+        "verification_rounds": records(outcome.refinement.table),
         "out_of_measured_range": records(outcome.flags[outcome.flags["flag"]]),
         "flags": records(outcome.flags), "extent": records(outcome.optimum.extent),
         "significance": records(outcome.significance), "comparison": records(outcome.comparison),
         "second_leg": outcome.second_leg is not None,
         "second_leg_moving": [] if outcome.second_leg is None else list(outcome.second_leg.region["name"]),
         "piles": int(len(outcome.screening.runs) + len(outcome.ascent.runs) + len(outcome.surface.runs)
-                     + len(outcome.verification.runs)
+                     + int(outcome.refinement.table["n"].sum())
                      + (0 if outcome.second_leg is None else len(outcome.second_leg.runs))),
         "new_piles_this_run": outcome.new_runs, "wall_time_s": outcome.wall_time_s,
         "run_wall_time_s": outcome.run_wall_time_s, "notes": outcome.notes, "store": outcome.store_path,
@@ -447,6 +502,9 @@ def _stage_tables(outcome: CalibrationOutcome) -> dict[str, pd.DataFrame]:
     factors["step_source"] = [outcome.config.step_sources[n] for n in factors["name"]]
     second = {} if outcome.second_leg is None else {"ascent2_runs": outcome.second_leg.runs,
                                                      "ascent2_path": outcome.second_leg.path}
+    # each round under its store stage's name, so import_results puts every pile back where it ran
+    rounds = {f"verification{'' if k == 1 else k}_runs": r.runs
+              for k, r in enumerate(outcome.refinement.rounds, start=1)}
     return {"factors": factors, "screening_runs": s.runs, "screening_anova": s.anova,
             "screening_statistics": s.statistics, "screening_effects": s.effects, "ascent_runs": a.runs,
             "ascent_path": a.path, **second, "surface_region": outcome.surface_region, "held": outcome.surface_held,
@@ -455,7 +513,8 @@ def _stage_tables(outcome: CalibrationOutcome) -> dict[str, pd.DataFrame]:
             "surface_reduced_anova": rs.reduced_anova, "surface_reduced_coefficients": rs.reduced_coefficients,
             "surface_reduced_actual_coefficients": rs.reduced_actual_coefficients,
             "surface_elimination": rs.elimination, "optimum_extent": o.extent, "optimum_chosen": o.chosen,
-            "verification_runs": v.runs, "verification_summary": v.summary, "flags": outcome.flags,
+            **rounds, "verification_summary": v.summary, "verification_rounds": outcome.refinement.table,
+            "flags": outcome.flags,
             "comparison": outcome.comparison, "significance": outcome.significance}
 
 
@@ -466,7 +525,8 @@ def card_for(outcome: CalibrationOutcome) -> dict:
     tables = _stage_tables(outcome)
     keep = ["factors", "screening_runs", "screening_anova", "screening_effects", "ascent_path", "surface_region",
             "held", "surface_runs", "surface_reduced_anova", "surface_reduced_actual_coefficients", "optimum_extent",
-            "verification_runs", "flags", "significance"]
+            "verification_runs", "verification_rounds", "flags", "significance"]
+    later_rounds = [f"verification{k}_runs" for k in range(2, len(outcome.refinement.rounds) + 1)]
     vs = outcome.verification.summary.iloc[0]
     calibration = {
         "component": c.component, "name": outcome.name,
@@ -475,13 +535,13 @@ def card_for(outcome: CalibrationOutcome) -> dict:
         "n_particles": int(sim.n_particles), "rolling": sim.rolling, "geometry": sim.settings()["geometry"],
         "values": dict(outcome.values), "roles": dict(outcome.roles),
         "calibrated_pairs": sorted(set(c.factors["pair"])),
-        "predicted_deg": float(outcome.optimum.chosen["predicted"].iloc[0]), "optimum_rule": outcome.optimum.rule,
+        "predicted_deg": float(vs["predicted"]), "optimum_rule": outcome.optimum.rule,
         "verification": {k: float(vs[k]) for k in ("mean", "sd", "n", "band_low", "band_high", "error",
                                                    "relative_error_percent")},
         "out_of_measured_range": [f"{r.pair}.{r.parameter} = {r.value:.4g} ({r.status} {r.measured_low:g}-"
                                   f"{r.measured_high:g})" for r in outcome.flags[outcome.flags["flag"]].itertuples()],
         "notes": list(outcome.notes), "options": {k: v for k, v in c.options.items() if v is not None},
-        "tables": {k: table_record(tables[k]) for k in keep + ["ascent2_path"] if k in tables},
+        "tables": {k: table_record(tables[k]) for k in keep + later_rounds + ["ascent2_path"] if k in tables},
     }
     source = (f"reposelab calibrate --component {c.component} ({outcome.name}, {calibration['created']}): "
               f"verified {vs['mean']:.2f} +- {vs['sd']:.2f} deg over {int(vs['n'])} piles vs {c.target_deg:g} deg")
@@ -682,8 +742,9 @@ def _plots(outcome: CalibrationOutcome, pile_dir: Path) -> dict[str, str]:
         runs = outcome.surface.runs
         p.dots(runs[fx.name], runs[fy.name], color="black", r=2.5,
                title=[f"{v:.2f} deg" for v in runs[y]])
-        ch = outcome.optimum.chosen.iloc[0]
-        p.dots([ch[fx.name]], [ch[fy.name]], color="#ff0", r=5, title=[f"chosen: predicted {ch['predicted']:.2f} deg"])
+        for r in outcome.refinement.table.itertuples(index=False):
+            p.dots([getattr(r, fx.name)], [getattr(r, fy.name)], color="#ff0", r=5,
+                   title=[f"verified in round {r.round}: predicted {r.predicted:.2f}, piles {r.mean:.2f} deg"])
         p.text(fx.low, fy.high, f" {zlo:.1f} (blue) .. {zhi:.1f} (red) deg; white: predicted = {target:g}", size=9,
                color="#fff")
         plots["surface"] = p.svg()
@@ -762,6 +823,9 @@ def _html(outcome: CalibrationOutcome, s: dict, plots: dict[str, str]) -> str:
         "<h3>Extent of the target's level set (non-uniqueness)</h3>", _table_html(outcome.optimum.extent),
         "<h2>Verification</h2>", plots.get("verification", ""), plots.get("piles", ""),
         _table_html(outcome.verification.runs),
+        *([] if len(outcome.refinement.rounds) < 2 else [
+            "<h3>Rounds (each missed round pooled into the surface, solved again, verified with new seeds)</h3>",
+            _table_html(outcome.refinement.table)]),
         "<h2>Factors</h2>", _table_html(_stage_tables(outcome)["factors"]),
     ]
     style = ("body{font-family:sans-serif;max-width:1100px;margin:2em auto;color:#222}"
@@ -784,6 +848,9 @@ def add_arguments(parser) -> None:
                         help="take the pairs another calibration calibrated from its card (repeatable; later "
                              "cards win), e.g. the seed, cluster and stalk cards before a mixture calibration")
     parser.add_argument("--store", default="runs/calib.sqlite", help="SQLite run store; rerunning resumes from it")
+    parser.add_argument("--import-results", metavar="DIR",
+                        help="first commit the piles of an earlier run's output folder (its tables/*_runs.csv) "
+                             "to the store, so that run resumes without its store")
     parser.add_argument("--name", help="calibration name in the store (default: component + rig fingerprint)")
     parser.add_argument("--executor", choices=["local", "dask", "serial"], default="local",
                         help="local worker processes (default), a Dask cluster, or this process")
@@ -792,6 +859,12 @@ def add_arguments(parser) -> None:
     parser.add_argument("--threads", type=int, default=1, help="numba threads per pile (default 1)")
     parser.add_argument("--replicates", type=int, help="replicates of every design run (different random seeds)")
     parser.add_argument("--verification-replicates", type=int, help="piles at the chosen point (default 3)")
+    parser.add_argument("--verification-tolerance", type=float,
+                        help="degrees the verification mean may miss the target by before a refinement round (default 1)")
+    parser.add_argument("--refine-rounds", type=int,
+                        help="most refinement rounds after a missed verification: pool, refit, solve, verify with "
+                             "new seeds (default 1; 0 turns it off)")
+    parser.add_argument("--dt-fraction", type=float, help="timestep as a fraction of the Rayleigh time")
     parser.add_argument("--n-steps", type=int, help="initial steps of the ascent (paper: 5)")
     parser.add_argument("--max-steps", type=int, help="longest ascent path")
     parser.add_argument("--extend-by", type=int, help="steps added per extension of the path")
@@ -833,7 +906,8 @@ def _pairs(items: list[str], what: str) -> list[tuple[str, str]]:
 def overrides_from_args(args) -> dict:
     cal: dict = {}
     for key in ("replicates", "verification_replicates", "n_steps", "max_steps", "extend_by", "max_moving", "alpha",
-                "pb_runs", "rule", "seed", "rolling", "second_leg"):
+                "pb_runs", "rule", "seed", "rolling", "second_leg", "verification_tolerance", "refine_rounds",
+                "dt_fraction"):
         value = getattr(args, key, None)
         if value is not None:
             cal[key] = value
@@ -930,6 +1004,9 @@ def run(args) -> int:
     executor, client = make_executor(args.executor, args.workers, args.threads, args.scheduler, _stderr)
     try:
         with RunStore(store_path) as store:
+            if args.import_results:
+                n = import_results(store, args.import_results, name)
+                _stderr(f"imported {n} piles from {args.import_results} into {store_path}")
             if args.reread:
                 changed = reread_piles(store, name, out_dir / "piles")
                 _stderr(f"re-read the stored piles: {len(changed)} readings changed")

@@ -385,7 +385,8 @@ class CalibrationConfig:
 
 OPTION_DEFAULTS = {"alpha": 0.05, "replicates": 1, "verification_replicates": 3, "n_steps": 5, "max_steps": 24,
                    "extend_by": 2, "max_moving": 3, "rule": "nearest_centre", "seed": 0, "pb_runs": None,
-                   "response": "angle_of_repose_deg", "moving": None, "second_leg": True}
+                   "response": "angle_of_repose_deg", "moving": None, "second_leg": True,
+                   "verification_tolerance": 1.0, "refine_rounds": 1}
 
 
 def _merge(base: dict, over: dict) -> dict:
@@ -642,8 +643,13 @@ def load_calibration_config(component: str, config_path: str | Path | None = Non
     options = {}
     for k, default in OPTION_DEFAULTS.items():
         options[k] = _plain(cal.get(k, default))
-    for k in ("replicates", "verification_replicates", "n_steps", "max_steps", "extend_by", "max_moving", "seed"):
+    for k in ("replicates", "verification_replicates", "n_steps", "max_steps", "extend_by", "max_moving", "seed",
+              "refine_rounds"):
         options[k] = int(options[k])
+    options["verification_tolerance"] = float(options["verification_tolerance"])
+    if not options["verification_tolerance"] > 0 or options["refine_rounds"] < 0:
+        raise ValueError(f"need verification_tolerance > 0 (degrees) and refine_rounds >= 0, got "
+                         f"{options['verification_tolerance']} and {options['refine_rounds']}")
     if not isinstance(options["second_leg"], bool):
         raise ValueError(f"second_leg must be true or false, got {options['second_leg']!r}")
     if options["pb_runs"] is not None:
