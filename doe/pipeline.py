@@ -355,6 +355,7 @@ class RefinedVerification:
     points: list[pd.DataFrame]     # the point each round verified (one-row tables, with "predicted")
     table: pd.DataFrame            # round, factor values, predicted, mean, sd, n, error, within_tolerance
     notes: list[str]
+    refits: list[ResponseSurface]  # the pooled refit that chose each later round's point (rounds 2, 3, ...)
 
 
 def refine_verification(surface: ResponseSurface, region: pd.DataFrame, point: pd.DataFrame, simulate: Simulate,
@@ -380,7 +381,7 @@ def refine_verification(surface: ResponseSurface, region: pd.DataFrame, point: p
     names = [f.name for f in as_factors(region)]
     common = dict(held=held, replicates=replicates, response=response, seed=seed, calibration=calibration,
                   store=store, executor=executor)
-    rounds, points, notes = [], [point], []
+    rounds, points, notes, refits = [], [point], [], []
     v = verification(region, point, simulate, target, round_number=1, **common)
     rounds.append(v)
     while abs(float(v.summary["error"].iloc[0])) > tolerance and len(rounds) <= max_rounds:
@@ -399,6 +400,9 @@ def refine_verification(surface: ResponseSurface, region: pd.DataFrame, point: p
             notes.append("the refit surface chose the same point: verification stops there")
             break
         points.append(new_point)
+        refits.append(refit)
+        _store_tables(store, calibration, {
+            f"surface_refit{len(rounds) + 1}_reduced_actual_coefficients": refit.reduced_actual_coefficients})
         v = verification(region, new_point, simulate, target, round_number=len(rounds) + 1, **common)
         rounds.append(v)
     rows = []
@@ -409,7 +413,7 @@ def refine_verification(surface: ResponseSurface, region: pd.DataFrame, point: p
                      "error": float(vs["error"]), "within_tolerance": bool(abs(vs["error"]) <= tolerance)})
     table = pd.DataFrame(rows)
     _store_tables(store, calibration, {"verification_rounds": table})
-    return RefinedVerification(rounds=rounds, points=points, table=table, notes=notes)
+    return RefinedVerification(rounds=rounds, points=points, table=table, notes=notes, refits=refits)
 
 
 def calibrate(factors, simulate: Simulate, target: float,

@@ -10,7 +10,8 @@ import pandas as pd
 import pytest
 
 from app.commands.calibrate import import_results, run_calibration, write_outputs
-from dem.materials import load_card_table, load_material_card
+from app.commands.pile import DEFAULT_DT_FRACTION, card_dt_fraction
+from dem.materials import DEFAULT_MATERIAL_CARD, load_card_table, load_material_card
 from dem.rigs.calibration import (PileSimulator, load_calibration_config, paper_table07, paper_table10_steps,
                                   range_flags)
 from doe.paper import pb_factors, text_claims
@@ -162,6 +163,9 @@ def test_the_path_runs_past_the_screening_region_until_it_brackets_the_target(tm
     assert card.pair("cluster", "steel").static_friction == 0.59  # other pairs as in the base card
     written = load_card_table(files["card"])["calibration"]
     assert written["verification"]["n"] == cfg.options["verification_replicates"]
+    # `reposelab pile --material CARD` runs at the timestep the card was calibrated at
+    assert card_dt_fraction(files["card"]) == cfg.simulator.dt_fraction == 0.1
+    assert card_dt_fraction(DEFAULT_MATERIAL_CARD) == DEFAULT_DT_FRACTION
     assert len(written["out_of_measured_range"]) == 2
     rounds = written["tables"]["verification_rounds"]  # one round: the first verification passed
     assert len(out.refinement.rounds) == 1 and rounds["columns"][0] == "round" and len(rounds["rows"]) == 1

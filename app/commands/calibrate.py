@@ -505,6 +505,8 @@ def _stage_tables(outcome: CalibrationOutcome) -> dict[str, pd.DataFrame]:
     # each round under its store stage's name, so import_results puts every pile back where it ran
     rounds = {f"verification{'' if k == 1 else k}_runs": r.runs
               for k, r in enumerate(outcome.refinement.rounds, start=1)}
+    rounds |= {f"surface_refit{k}_reduced_actual_coefficients": refit.reduced_actual_coefficients
+               for k, refit in enumerate(outcome.refinement.refits, start=2)}
     return {"factors": factors, "screening_runs": s.runs, "screening_anova": s.anova,
             "screening_statistics": s.statistics, "screening_effects": s.effects, "ascent_runs": a.runs,
             "ascent_path": a.path, **second, "surface_region": outcome.surface_region, "held": outcome.surface_held,
@@ -533,6 +535,7 @@ def card_for(outcome: CalibrationOutcome) -> dict:
         "created": datetime.now(timezone.utc).isoformat(timespec="seconds"), "code_version": code_version(),
         "target_deg": float(c.target_deg), "target_source": c.target_source, "response": c.options["response"],
         "n_particles": int(sim.n_particles), "rolling": sim.rolling, "geometry": sim.settings()["geometry"],
+        "dt_fraction": float(sim.dt_fraction),  # the values hold at this timestep (EDEM's rolling torque creeps)
         "values": dict(outcome.values), "roles": dict(outcome.roles),
         "calibrated_pairs": sorted(set(c.factors["pair"])),
         "predicted_deg": float(vs["predicted"]), "optimum_rule": outcome.optimum.rule,

@@ -10,6 +10,7 @@ from dem.rigs.lifting_cylinder import LiftingCylinderGeometry, LiftingCylinderTe
 from dem.simulation import set_threads
 
 NAME = "pile"
+DEFAULT_DT_FRACTION = 0.2  # LiftingCylinderTest's default, for cards that were not calibrated here
 HELP = "run the lifting-cylinder angle-of-repose test and print the measured angle"
 
 
@@ -48,7 +49,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--rest-max-s", type=float, default=d.rest_max_s)
     parser.add_argument("--radius-sd-mm", type=float, default=0.0, help="standard deviation of seed radii (normal, truncated at 2 sd)")
     parser.add_argument("--sides", type=int, default=8, help="azimuthal sides the angle is read on (>= 4)")
-    parser.add_argument("--dt-fraction", type=float, default=0.2, help="timestep as a fraction of the Rayleigh time")
+    parser.add_argument("--dt-fraction", type=float, default=None,
+                        help="timestep as a fraction of the Rayleigh time (default: the one a calibrated card was "
+                             f"calibrated at, else {DEFAULT_DT_FRACTION})")
     parser.add_argument("--threads", type=int, default=None)
     parser.add_argument("--snapshot", default=None, help="write the final pile (.vtk, .ply or .npz)")
     parser.add_argument("--json", action="store_true", help="print the result as JSON")
@@ -66,13 +69,20 @@ def seed_radius_m(card_path) -> float:
     return float(load_card_table(card_path)["shape"]["seed"]["model_radius_m"]["value"])
 
 
+def card_dt_fraction(card_path) -> float:
+    """The timestep a card written by `reposelab calibrate` was calibrated at; DEFAULT_DT_FRACTION
+    for other cards. Its values hold at that step only: EDEM's rolling torque creeps with dt."""
+    return float(load_card_table(card_path).get("calibration", {}).get("dt_fraction", DEFAULT_DT_FRACTION))
+
+
 def run(args) -> int:
     set_threads(args.threads)
     materials = materials_from_args(args)
     test = LiftingCylinderTest(materials, ContactModel(rolling=args.rolling), n_particles=args.n, seed=args.seed,
                                component=args.component, radius_m=seed_radius_m(args.material),
                                radius_sd_m=args.radius_sd_mm * 1e-3, geometry=geometry_from_args(args),
-                               dt_fraction=args.dt_fraction, n_sides=args.sides)
+                               dt_fraction=card_dt_fraction(args.material) if args.dt_fraction is None
+                               else args.dt_fraction, n_sides=args.sides)
     result = test.run()
     if args.snapshot:
         write_snapshot(args.snapshot, result.positions_m, result.radii_m)
