@@ -223,6 +223,10 @@ def paper_surrogate(report: dict | None = None) -> PolynomialLaw:
 CLASSROOM_SEEDS = 600
 CLASSROOM_GEOMETRY = {"cylinder_inner_diameter_m": 0.012, "cylinder_height_m": 0.046, "fill_top_m": 0.045,
                       "fill_time_s": 0.2, "lift_speed_m_s": 0.1, "lift_height_m": 0.005, "rest_max_s": 0.2}
+# 0.2 T_R, not the seed default 0.1: with less rolling creep at 0.1 and a lift of only 5 mm, a
+# 600-seed column at high rolling friction stays standing (25 mm high, 5 mm toe), which no side
+# reads as a heap (measured 2026-12-18: B 0.25, E 0.18, seed 1 reads 39.0 deg at 0.2, no side at 0.1).
+CLASSROOM_DT_FRACTION = 0.2
 
 
 @dataclass
@@ -249,7 +253,7 @@ def dem_piles(contacts, n_particles: int = CLASSROOM_SEEDS, snapshot_dir: str | 
                          "read the card's material properties from disk; save it and load it by path")
     cfg = load_calibration_config("seed", overrides={
         "calibration": {"n_particles": int(n_particles), "material_card": str(Path(contacts.card_path).resolve()),
-                        "contact_set": contacts.contact_set},
+                        "contact_set": contacts.contact_set, "dt_fraction": CLASSROOM_DT_FRACTION},
         "geometry": CLASSROOM_GEOMETRY})
     return DemPiles(replace(cfg.simulator, rolling=contacts.rolling, threads=1,
                             snapshot_dir=None if snapshot_dir is None else str(snapshot_dir)))
