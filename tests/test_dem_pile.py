@@ -39,3 +39,27 @@ def test_sides_agree_and_seeds_agree(piles):
     # it spread out of the cylinder: the toe lies well beyond the cylinder wall (a column left
     # standing, as `edem-hold` leaves one, has its toe at the wall, 0.5 D + 0.5 d)
     assert first.toe_radius_m > 0.5 * SCHEDULE.cylinder_inner_diameter_m + 4 * 1.5e-3
+
+
+def test_pile_runs_a_calibrated_card_at_the_timestep_it_was_calibrated_at(tmp_path):
+    import contextlib
+    import io
+    import json
+
+    from app.cli import main
+    from dem.materials import DEFAULT_MATERIAL_CARD
+    card = tmp_path / "calibrated.toml"
+    card.write_text(DEFAULT_MATERIAL_CARD.read_text(encoding="utf-8") + "\n[calibration]\ndt_fraction = 0.1\n",
+                    encoding="utf-8")
+    tiny = ["--n", "40", "--cylinder-diameter-mm", "8", "--cylinder-height-mm", "12", "--fill-top-mm", "11",
+            "--fill-time-s", "0.005", "--lift-height-mm", "0.5", "--rest-max-s", "0.002", "--threads", "1", "--json"]
+
+    def dt(*args):
+        buf = io.StringIO()
+        with contextlib.redirect_stdout(buf):
+            assert main(["pile", *args, *tiny]) == 0
+        return json.loads(buf.getvalue())["dt_s"]
+
+    at_card = dt("--material", str(card))
+    assert dt("--material", str(card), "--dt-fraction", "0.2") == pytest.approx(2 * at_card, rel=1e-12)
+    assert dt() == pytest.approx(2 * at_card, rel=1e-12)  # the shipped card: 0.2 T_R
