@@ -4,8 +4,10 @@ screening (Plackett–Burman) -> steepest ascent, followed past the screening re
 it must go to reach the measured angle (within physical limits) -> response surface
 (Box–Behnken; face-centred CCD for two factors) over the best step +- one step -> inverse
 solution for the target (level set, its extent, one point by a stated rule) -> verification
-with several random seeds. Every pile is committed to the run store as it completes, so
-rerunning the same command resumes. The run folder gets a material card (readable by
+with several random seeds; a verification that misses the tolerance is pooled into the surface,
+solved again and verified with new seeds (doe.pipeline.refine_verification). Every pile is
+committed to the run store as it completes, so rerunning the same command resumes, and
+`import_results` puts a run folder's piles back into a store. The run folder gets a material card (readable by
 `reposelab pile --material CARD`), the stage tables as CSV, summary.json and report.html with
 SVG plots.
 
@@ -861,7 +863,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("--scheduler", help="Dask scheduler address (default: a LocalCluster)")
     parser.add_argument("--threads", type=int, default=1, help="numba threads per pile (default 1)")
     parser.add_argument("--replicates", type=int, help="replicates of every design run (different random seeds)")
-    parser.add_argument("--verification-replicates", type=int, help="piles at the chosen point (default 3)")
+    parser.add_argument("--verification-replicates", type=int,
+                        help="piles at the chosen point, per round (default: the config's; seed 5, others 3)")
     parser.add_argument("--verification-tolerance", type=float,
                         help="degrees the verification mean may miss the target by before a refinement round (default 1)")
     parser.add_argument("--refine-rounds", type=int,
