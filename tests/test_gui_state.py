@@ -316,6 +316,23 @@ def test_pipeline_session_runs_stages_with_an_injected_simulate(tmp_path):
     assert len(seen) > 10
 
 
+def test_pipeline_session_refines_a_missed_verification():
+    fs = paper_factors()
+    law = PolynomialLaw.from_mapping(fs, {"Intercept": 29.0, "D": 3.0, "E": 1.5, "A": 0.01}, noise_sd=0.05,
+                                     response="angle_deg")
+    # a tolerance below the law's noise: the first round misses, one refinement round follows
+    s = PipelineSession(law, settings=PipelineSettings(target_deg=27.34, verification_tolerance=1e-6))
+    for _ in STAGE_KEYS:
+        s.run_next()
+    v = s.views["verification"]
+    rounds = v.table("Verification rounds")
+    assert rounds["round"].tolist() == [1, 2] and "pooled" in v.notes[0]
+    assert v.table("Verification summary")["mean"].iloc[0] == pytest.approx(rounds["mean"].iloc[1])
+    s.settings.refine_rounds = 0
+    s.run_stage("verification")
+    assert s.views["verification"].table("Verification rounds") is None
+
+
 def test_paper_surrogate_is_the_screening_fit(paper):
     law = paper_surrogate(paper.report)
     coefs = dict(law.coefficients)

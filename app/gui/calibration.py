@@ -293,6 +293,8 @@ class PipelineSettings:
     n_steps: int = 5
     replicates: int = 1
     verification_replicates: int = 3
+    verification_tolerance: float = 1.0  # degrees; a verification that misses by more is refined
+    refine_rounds: int = 1               # rounds after the first (doe.pipeline.refine_verification)
     seed: int = 0
     calibration: str = "gui-calibration"
 
@@ -395,9 +397,11 @@ class PipelineSession:
                                        s.target_deg, calibration=s.calibration, store=store)
             else:
                 a = self.results["ascent"]
-                res = pipeline.verification(a.region, self.results["optimum"].chosen, sim, s.target_deg, held=a.held,
-                                            replicates=s.verification_replicates, executor=ex, response=ANGLE,
-                                            **common)
+                res = pipeline.refine_verification(
+                    self.results["surface"], a.region, self.results["optimum"].chosen, sim, s.target_deg,
+                    lambda surface: pipeline.optimum(surface.reduced_coefficients, a.region, s.target_deg).chosen,
+                    held=a.held, replicates=s.verification_replicates, tolerance=s.verification_tolerance,
+                    max_rounds=s.refine_rounds, alpha=s.alpha, executor=ex, response=ANGLE, **common)
         except Exception as err:
             view.status = "error"
             view.notes = [str(err)]
@@ -436,8 +440,12 @@ class PipelineSession:
             v.tables = [("Extent of the level set", res.extent), ("Chosen point", res.chosen)]
             v.surface = self.views["surface"].surface
             v.notes = [f"{len(res.level_set)} level-set points; rule {res.rule!r}."]
-        else:
-            v.tables = [("Verification summary", res.summary), ("Verification runs", res.runs)]
+        else:  # a RefinedVerification: the last round is the verdict
+            last = res.rounds[-1]
+            v.tables = [("Verification summary", last.summary), ("Verification runs", last.runs)]
+            if len(res.rounds) > 1:
+                v.tables.append(("Verification rounds", res.table))
+            v.notes = list(res.notes)
         return v
 
     # ---- run store -----------------------------------------------------------------------

@@ -595,6 +595,9 @@ class ReposeLab:
             self.cal_alpha = g.add_number("alpha", ps.alpha, min=0.001, max=0.5, step=0.001)
             self.cal_steps = g.add_number("Ascent steps", ps.n_steps, min=2, max=20, step=1)
             self.cal_reps = g.add_number("Replicates", ps.replicates, min=1, max=10, step=1)
+            self.cal_refine = g.add_number("Refinement rounds", ps.refine_rounds, min=0, max=5, step=1,
+                                           hint="after a verification that misses the target by more than 1°: "
+                                                "pool its piles into the surface, solve again, verify anew")
             self.cal_seed = g.add_number("Seed", ps.seed, step=1)
             self.cal_sim = g.add_dropdown("Simulate with", SIMULATORS, initial_value=SIMULATORS[0],
                                           hint="DEM piles use the Contacts tab's card and rolling model")
@@ -641,6 +644,7 @@ class ReposeLab:
         s = self.pipeline.settings
         s.target_deg, s.alpha = float(self.cal_target.value), float(self.cal_alpha.value)
         s.n_steps, s.replicates, s.seed = int(self.cal_steps.value), int(self.cal_reps.value), int(self.cal_seed.value)
+        s.refine_rounds = int(self.cal_refine.value)
         path = self.cal_store.value.strip()
         self.pipeline.store_path = Path(path) if path else None
         return self.pipeline
