@@ -10,10 +10,11 @@ import pandas as pd
 import pytest
 
 from app.commands.calibrate import import_results, run_calibration, write_outputs
-from app.commands.pile import DEFAULT_DT_FRACTION, card_dt_fraction
+from app.commands.pile import card_dt_fraction
 from dem.materials import DEFAULT_MATERIAL_CARD, load_card_table, load_material_card
 from dem.rigs.calibration import (PileSimulator, load_calibration_config, paper_table07, paper_table10_steps,
                                   range_flags)
+from dem.rigs.lifting_cylinder import DEFAULT_DT_FRACTION
 from doe.paper import pb_factors, text_claims
 from doe.reproduce import reproduce_paper
 from doe.runstore import RunStore

@@ -505,10 +505,10 @@ def _stage_tables(outcome: CalibrationOutcome) -> dict[str, pd.DataFrame]:
     second = {} if outcome.second_leg is None else {"ascent2_runs": outcome.second_leg.runs,
                                                      "ascent2_path": outcome.second_leg.path}
     # each round under its store stage's name, so import_results puts every pile back where it ran
-    rounds = {f"verification{'' if k == 1 else k}_runs": r.runs
-              for k, r in enumerate(outcome.refinement.rounds, start=1)}
-    rounds |= {f"surface_refit{k}_reduced_actual_coefficients": refit.reduced_actual_coefficients
-               for k, refit in enumerate(outcome.refinement.refits, start=2)}
+    refinement = {f"verification{'' if k == 1 else k}_runs": r.runs
+                  for k, r in enumerate(outcome.refinement.rounds, start=1)}
+    refinement |= {f"surface_refit{k}_reduced_actual_coefficients": refit.reduced_actual_coefficients
+                   for k, refit in enumerate(outcome.refinement.refits, start=2)}
     return {"factors": factors, "screening_runs": s.runs, "screening_anova": s.anova,
             "screening_statistics": s.statistics, "screening_effects": s.effects, "ascent_runs": a.runs,
             "ascent_path": a.path, **second, "surface_region": outcome.surface_region, "held": outcome.surface_held,
@@ -517,7 +517,7 @@ def _stage_tables(outcome: CalibrationOutcome) -> dict[str, pd.DataFrame]:
             "surface_reduced_anova": rs.reduced_anova, "surface_reduced_coefficients": rs.reduced_coefficients,
             "surface_reduced_actual_coefficients": rs.reduced_actual_coefficients,
             "surface_elimination": rs.elimination, "optimum_extent": o.extent, "optimum_chosen": o.chosen,
-            **rounds, "verification_summary": v.summary, "verification_rounds": outcome.refinement.table,
+            **refinement, "verification_summary": v.summary, "verification_rounds": outcome.refinement.table,
             "flags": outcome.flags,
             "comparison": outcome.comparison, "significance": outcome.significance}
 

@@ -6,11 +6,10 @@ import json
 from app.io import write_snapshot
 from dem.contact import ROLLING_MODELS, ContactModel
 from dem.materials import DEFAULT_MATERIAL_CARD, load_card_table, load_material_card
-from dem.rigs.lifting_cylinder import LiftingCylinderGeometry, LiftingCylinderTest
+from dem.rigs.lifting_cylinder import DEFAULT_DT_FRACTION, LiftingCylinderGeometry, LiftingCylinderTest
 from dem.simulation import set_threads
 
 NAME = "pile"
-DEFAULT_DT_FRACTION = 0.2  # LiftingCylinderTest's default, for cards that were not calibrated here
 HELP = "run the lifting-cylinder angle-of-repose test and print the measured angle"
 
 

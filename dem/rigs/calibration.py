@@ -37,7 +37,7 @@ from dem.contact import ROLLING_MODELS, ContactModel
 from dem.materials import (ASSETS_DIR, PAIR_PARAMETERS, MaterialSet, _PAIR_BOUNDS, load_card_table,
                            load_material_card, pair_key)
 from dem.measure import PileAngle, measure_pile_angle
-from dem.rigs.lifting_cylinder import LiftingCylinderGeometry, LiftingCylinderTest, Pour
+from dem.rigs.lifting_cylinder import DEFAULT_DT_FRACTION, LiftingCylinderGeometry, LiftingCylinderTest, Pour
 from dem.simulation import SimulationDiverged, threads_for
 
 log = logging.getLogger(__name__)
@@ -119,7 +119,7 @@ class PileSimulator:
     fixed: tuple[tuple[str, str, str, float], ...] = ()
     geometry: LiftingCylinderGeometry = field(default_factory=LiftingCylinderGeometry)
     rolling: str = "edem"
-    dt_fraction: float = 0.2
+    dt_fraction: float = DEFAULT_DT_FRACTION
     radius_sd_m: float = 0.0
     mixture: object | None = None  # shapes.MixtureSpec for clusters, stalks and mixtures
     threads: int | None = 1
@@ -692,7 +692,7 @@ def load_calibration_config(component: str, config_path: str | Path | None = Non
     simulator = PileSimulator(
         component=component, factors=tuple(targets), n_particles=int(_plain(cal.get("n_particles", 3000))),
         card_path=str(card_path), contact_set=contact_set, fixed=tuple(fixed), geometry=geometry,
-        rolling=str(cal.get("rolling", "edem")), dt_fraction=float(_plain(cal.get("dt_fraction", 0.2))),
+        rolling=str(cal.get("rolling", "edem")), dt_fraction=float(_plain(cal.get("dt_fraction", DEFAULT_DT_FRACTION))),
         radius_sd_m=float(_plain(cal.get("radius_sd_mm", 0.0))) * 1e-3, mixture=mixture,
         threads=int(cal["threads"]) if "threads" in cal else 1)
     if target is None:

@@ -282,6 +282,11 @@ def _density(template) -> float:
     return float(template.mass_kg / (4.0 / 3.0 * math.pi * float(template.radii_m[0]) ** 3))
 
 
+# The rig's timestep as a fraction of the Rayleigh time, where a caller (or a card that was not
+# calibrated here) names none. EDEM's rolling torque creeps with dt, so the angle depends on it.
+DEFAULT_DT_FRACTION = 0.2
+
+
 class LiftingCylinderTest:
     """One angle-of-repose run. `run()` executes fill -> lift -> rest and reads the angle;
     `phase` and `sim` may be read by a GUI thread while it runs."""
@@ -290,7 +295,7 @@ class LiftingCylinderTest:
 
     def __init__(self, materials: MaterialSet, model: ContactModel = ContactModel(), n_particles: int = 4000,
                  seed: int = 0, component: str = "seed", radius_m: float | None = None, radius_sd_m: float = 0.0,
-                 geometry: LiftingCylinderGeometry = LiftingCylinderGeometry(), dt_fraction: float = 0.2,
+                 geometry: LiftingCylinderGeometry = LiftingCylinderGeometry(), dt_fraction: float = DEFAULT_DT_FRACTION,
                  wall_material: str = "steel", pour: Pour | None = None, n_sides: int = 8, air=None,
                  lift_until_clear: bool = False):
         """Seeds: n_particles spheres of radius_m (optionally spread by radius_sd_m) of `component`.
