@@ -7,6 +7,9 @@ crossings are the roots of a quadratic), then one point is chosen by a stated ru
   "nearest_centre": the level-set point closest to the design centre in coded units;
   "desirability": Derringer & Suich (1980) overall desirability, the geometric mean of a
       target-is-best response desirability and optional target-is-best factor desirabilities.
+When no point of the cube predicts the target, `invert` raises, or with unreachable="closest"
+returns the point whose prediction comes closest (an empty level set, `reached` False): a
+calibration whose surface falls short still has a best point to verify, and says so.
 """
 from __future__ import annotations
 
@@ -22,6 +25,7 @@ from doe.factors import as_factors
 from doe.terms import INTERCEPT, parse_term
 
 RULES = ("nearest_centre", "desirability")
+UNREACHABLE = ("raise", "closest")
 
 
 @dataclass(frozen=True)
@@ -30,6 +34,7 @@ class Inversion:
     extent: pd.DataFrame      # factor, unit, coded_min, coded_max, actual_min, actual_max, share_of_range
     chosen: pd.DataFrame      # one row: actual values, <name>_coded, predicted, rule
     rule: str
+    reached: bool = True      # False: no point predicts the target; `chosen` comes closest
 
 
 def _check_degree(coefficients: pd.DataFrame, names: list[str]) -> None:
@@ -102,7 +107,7 @@ def prediction_range(coefficients: pd.DataFrame, factor_names, grid_points: int 
 
 def invert(coefficients: pd.DataFrame, factors, target: float, rule: str = "nearest_centre",
            grid_points: int | None = None, response_limits: tuple[float, float] | None = None,
-           factor_targets: Mapping[str, float] | None = None) -> Inversion:
+           factor_targets: Mapping[str, float] | None = None, unreachable: str = "raise") -> Inversion:
     """Level set of a coded model (term, coefficient) at `target`, its extent and a chosen point.
 
     factors: the model's factors (actual ranges; their order is the column order).
@@ -111,13 +116,19 @@ def invert(coefficients: pd.DataFrame, factors, target: float, rule: str = "near
     factor_targets: preferred actual values of some factors (rule "desirability"), e.g. a measured
         friction coefficient; without them all level-set points are equally desirable and the
         nearest-centre tie-break decides.
+    unreachable: "raise" (default) when no point of the region predicts the target, or "closest":
+        return `closest_prediction` instead.
     """
     if rule not in RULES:
         raise ValueError(f"rule must be one of {RULES}, got {rule!r}")
+    if unreachable not in UNREACHABLE:
+        raise ValueError(f"unreachable must be one of {UNREACHABLE}, got {unreachable!r}")
     fs = as_factors(factors)
     names = [f.name for f in fs]
     pts = level_set_points(coefficients, names, target, grid_points)
     if pts.empty:
+        if unreachable == "closest":
+            return closest_prediction(coefficients, fs, target)
         lo, hi = prediction_range(coefficients, names)
         raise ValueError(f"no point of the design region predicts {target:g}: the model spans about "
                          f"{lo:.4g} to {hi:.4g} there; widen the factor ranges or check the target")
@@ -145,6 +156,37 @@ def invert(coefficients: pd.DataFrame, factors, target: float, rule: str = "near
     extent["actual_max"] = [f.to_actual(v) for f, v in zip(fs, extent["coded_max"])]
     extent["share_of_range"] = (extent["coded_max"] - extent["coded_min"]) / 2.0
     return Inversion(level_set=level, extent=extent, chosen=chosen, rule=rule_text)
+
+
+def closest_prediction(coefficients: pd.DataFrame, factors, target: float) -> Inversion:
+    """The point of the coded cube whose prediction comes closest to `target` (nearest the centre
+    among ties), for a target the model does not reach there. The level set is empty and the
+    extent undefined (NaN): the non-uniqueness of a missed target is not a level set."""
+    fs = as_factors(factors)
+    names = [f.name for f in fs]
+    k = len(names)
+    g = np.linspace(-1, 1, 41 if k <= 2 else 21 if k == 3 else 9)
+    grid = np.array(np.meshgrid(*[g] * k, indexing="ij")).reshape(k, -1).T
+    y = predict(coefficients, pd.DataFrame(grid, columns=names))
+    gap = np.abs(y - target)
+    ties = np.flatnonzero(gap <= gap.min() + 1e-9)
+    x0 = grid[ties[np.argmin((grid[ties] ** 2).sum(axis=1))]]
+    # The grid is coarse; polish on the cube (the squared miss is smooth, its minimum on a face or corner).
+    miss = lambda x: float((predict(coefficients, pd.DataFrame([x], columns=names))[0] - target) ** 2)
+    res = optimize.minimize(miss, x0, method="L-BFGS-B", bounds=[(-1, 1)] * k)
+    x = np.clip(res.x, -1, 1) if res.success and miss(res.x) < miss(x0) - 1e-12 else x0
+    chosen_coded = pd.DataFrame([x], columns=names)
+    chosen = _with_actual(chosen_coded, fs)
+    predicted = float(predict(coefficients, chosen_coded)[0])
+    chosen["predicted"] = predicted
+    chosen["rule"] = "closest prediction"
+    nan = [np.nan] * k
+    extent = pd.DataFrame({"factor": names, "unit": [f.unit for f in fs], "coded_min": nan, "coded_max": nan,
+                           "actual_min": nan, "actual_max": nan, "share_of_range": nan})
+    level = pd.DataFrame(columns=names + [f"{n}_coded" for n in names] + ["predicted"])
+    text = (f"no point of the region predicts {target:g} (the model spans {y.min():.4g} to {y.max():.4g} "
+            f"there): the chosen point is the one whose prediction comes closest, {predicted:.4g}")
+    return Inversion(level_set=level, extent=extent, chosen=chosen, rule=text, reached=False)
 
 
 def _with_actual(coded: pd.DataFrame, fs) -> pd.DataFrame:

@@ -302,10 +302,12 @@ def fit_surface(runs: pd.DataFrame, region: pd.DataFrame, response: str, alpha: 
 def optimum(coefficients: pd.DataFrame, region: pd.DataFrame, target: float, rule: str = "nearest_centre",
             factor_targets: Mapping[str, float] | None = None,
             response_limits: tuple[float, float] | None = None, calibration: str = "calibration",
-            store: RunStore | None = None) -> Inversion:
-    """Solve the coded surface (term, coefficient) for `target` over `region`: level set, extent, choice."""
+            store: RunStore | None = None, unreachable: str = "raise") -> Inversion:
+    """Solve the coded surface (term, coefficient) for `target` over `region`: level set, extent, choice.
+    unreachable="closest": a target no point of the region predicts gives the closest prediction
+    (`Inversion.reached` False, the reason in `rule`) instead of an error."""
     inv = invert(coefficients, region, target, rule=rule, factor_targets=factor_targets,
-                 response_limits=response_limits)
+                 response_limits=response_limits, unreachable=unreachable)
     _store_tables(store, calibration, {"optimum_level_set": inv.level_set, "optimum_extent": inv.extent,
                                        "optimum_chosen": inv.chosen})
     return inv
@@ -424,10 +426,12 @@ def calibrate(factors, simulate: Simulate, target: float,
               rule: str = "nearest_centre", response: str | None = None, seed: int = 0,
               calibration: str = "calibration", store: RunStore | None = None,
               executor: Executor | None = None, verification_tolerance: float = 1.0,
-              refine_rounds: int = 0) -> Calibration:
+              refine_rounds: int = 0, unreachable: str = "raise") -> Calibration:
     """All five stages in order. Rerun with the same arguments and store to resume after a crash.
     With `refine_rounds` > 0 a verification that misses by more than `verification_tolerance`
     is refined (`refine_verification`); the last round is the calibration's verification.
+    unreachable="closest" verifies the closest prediction when the surface does not reach the
+    target (see `optimum`); "raise" stops there.
 
     The ascent climbs if the screening mean is below the target and descends otherwise; the optimum
     uses the reduced (backward-eliminated) surface.
@@ -439,10 +443,12 @@ def calibrate(factors, simulate: Simulate, target: float,
     a = ascent(factors, s.effects, simulate, target, held=held, step_sizes=step_sizes, n_steps=n_steps,
                direction=direction, limits=limits, replicates=replicates, **common)
     rs = response_surface(a.region, simulate, held=a.held, replicates=replicates, alpha=alpha, **common)
-    opt = optimum(rs.reduced_coefficients, a.region, target, rule=rule, calibration=calibration, store=store)
+    opt = optimum(rs.reduced_coefficients, a.region, target, rule=rule, calibration=calibration, store=store,
+                  unreachable=unreachable)
     refined = refine_verification(
         rs, a.region, opt.chosen, simulate, target,
-        lambda surface: optimum(surface.reduced_coefficients, a.region, target, rule=rule).chosen,
+        lambda surface: optimum(surface.reduced_coefficients, a.region, target, rule=rule,
+                                unreachable=unreachable).chosen,
         held=a.held, replicates=verification_replicates, tolerance=verification_tolerance,
         max_rounds=refine_rounds, alpha=alpha, **common)
     return Calibration(screening=s, ascent=a, surface=rs, optimum=opt, verification=refined.rounds[-1])

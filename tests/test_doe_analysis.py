@@ -117,6 +117,27 @@ def test_level_set_of_a_sphere_and_the_nearest_centre_point():
         invert(coef, fs, 5.0)
 
 
+def test_an_unreached_target_gives_the_closest_prediction_nearest_the_centre():
+    # y = 20 - 4 (A - 0.37)^2 in coded A, B absent: the maximum 20 lies inside the cube at A = 0.37,
+    # off the search grid (step 0.05), and every B ties, so the rule takes B = 0.
+    coef = pd.DataFrame({"term": ["Intercept", "A", "A^2"], "coefficient": [20 - 4 * 0.37 ** 2, 8 * 0.37, -4.0]})
+    fs = [Factor("A", 0.0, 1.0), Factor("B", 10.0, 30.0)]
+    with pytest.raises(ValueError, match="no point of the design region"):
+        invert(coef, fs, 25.0)
+    inv = invert(coef, fs, 25.0, unreachable="closest")
+    assert not inv.reached and inv.level_set.empty and inv.extent["coded_min"].isna().all()
+    assert inv.chosen["A_coded"].iloc[0] == pytest.approx(0.37, abs=1e-4)
+    assert inv.chosen["B"].iloc[0] == pytest.approx(20.0, abs=1e-9)
+    assert inv.chosen["predicted"].iloc[0] == pytest.approx(20.0, abs=1e-7)
+    assert "comes closest" in inv.rule
+    # below the range the closest point is the minimum, on the face A = -1
+    low = invert(coef, fs, 0.0, unreachable="closest")
+    assert low.chosen["A_coded"].iloc[0] == pytest.approx(-1.0) and low.chosen["predicted"].iloc[0] < 15
+    assert invert(coef, fs, 18.0, unreachable="closest").reached
+    with pytest.raises(ValueError, match="unreachable must be one of"):
+        invert(coef, fs, 18.0, unreachable="nearest")
+
+
 def test_desirability_honours_a_factor_preference_on_the_level_set():
     coef = pd.DataFrame({"term": ["Intercept", "A", "B"], "coefficient": [0.0, 1.0, 1.0]})
     fs = [Factor("A", 0, 10), Factor("B", 0, 10)]

@@ -333,6 +333,21 @@ def test_pipeline_session_refines_a_missed_verification():
     assert s.views["verification"].table("Verification rounds") is None
 
 
+def test_pipeline_session_verifies_the_closest_point_when_the_surface_misses_the_target():
+    fs = paper_factors()
+    law = PolynomialLaw.from_mapping(fs, {"Intercept": 29.0, "D": 3.0, "E": 1.5, "A": 0.01}, noise_sd=0.05,
+                                     response="angle_deg")
+    s = PipelineSession(law, settings=PipelineSettings(target_deg=27.34, refine_rounds=0))
+    for _ in STAGE_KEYS[:3]:
+        s.run_next()
+    s.settings.target_deg = 90.0  # beyond anything this law's region predicts
+    opt = s.run_stage("optimum")
+    assert opt.status == "done" and "comes closest" in opt.notes[0]
+    assert opt.table("Chosen point")["predicted"].iloc[0] < 90.0
+    ver = s.run_stage("verification")
+    assert ver.status == "done" and ver.table("Verification summary")["error"].iloc[0] < -10
+
+
 def test_paper_surrogate_is_the_screening_fit(paper):
     law = paper_surrogate(paper.report)
     coefs = dict(law.coefficients)

@@ -254,43 +254,6 @@ def follow_second_leg(config: CalibrationConfig, effects: pd.DataFrame, first: A
     return leg, notes + leg_notes
 
 
-def solve_optimum(surface: ResponseSurface, region: pd.DataFrame, target: float, rule: str, calibration: str,
-                  store: RunStore | None) -> tuple[Inversion, str]:
-    """doe's inverse solution on the reduced surface; if no point of the region predicts the
-    target, the point whose prediction comes closest (nearest the centre among ties), said so."""
-    try:
-        return optimum(surface.reduced_coefficients, region, target, rule=rule, calibration=calibration,
-                       store=store), ""
-    except ValueError as err:
-        if "predicts" not in str(err):
-            raise
-    fs = as_factors(region)
-    names = [f.name for f in fs]
-    k = len(names)
-    g = np.linspace(-1, 1, 41 if k <= 2 else 21 if k == 3 else 9)
-    grid = np.array(np.meshgrid(*[g] * k, indexing="ij")).reshape(k, -1).T
-    pts = pd.DataFrame(grid, columns=names)
-    y = predict(surface.reduced_coefficients, pts)
-    gap = np.abs(y - target)
-    best = np.flatnonzero(gap <= gap.min() + 1e-9)
-    i = best[np.argmin((grid[best] ** 2).sum(axis=1))]
-    chosen = pd.DataFrame([{f.name: float(f.to_actual(grid[i, j])) for j, f in enumerate(fs)}])
-    for j, f in enumerate(fs):
-        chosen[f"{f.name}_coded"] = grid[i, j]
-    chosen["predicted"] = float(y[i])
-    chosen["rule"] = "closest prediction"
-    extent = pd.DataFrame({"factor": names, "unit": [f.unit for f in fs], "coded_min": np.nan, "coded_max": np.nan,
-                           "actual_min": np.nan, "actual_max": np.nan, "share_of_range": np.nan})
-    level = pd.DataFrame(columns=names + [f"{n}_coded" for n in names] + ["predicted"])
-    note = (f"no point of the surface region predicts {target:g} deg (the surface spans {y.min():.2f} to "
-            f"{y.max():.2f} deg there): the chosen point is the one whose prediction comes closest")
-    inv = Inversion(level_set=level, extent=extent, chosen=chosen, rule=note)
-    if store is not None:
-        for n_, t in {"optimum_level_set": level, "optimum_extent": extent, "optimum_chosen": chosen}.items():
-            store.put_table(calibration, n_, t)
-    return inv, note
-
-
 def _paper_significance(config: CalibrationConfig, effects: pd.DataFrame) -> pd.DataFrame:
     """Our screening beside the paper's Table 9 (only for the paper's Table 7 factors)."""
     ours = effects.set_index("term")
@@ -427,14 +390,16 @@ def run_calibration(config: CalibrationConfig, store: RunStore, executor=None, c
         log(widen_note)
     log(f"[{name}] response surface over {', '.join(region['name'])}")
     rs = response_surface(region, sim, held=held, replicates=opts["replicates"], alpha=opts["alpha"], **common)
-    opt, opt_note = solve_optimum(rs, region, target, opts["rule"], name, store)
-    if opt_note:
-        notes.append(opt_note)
+    opt = optimum(rs.reduced_coefficients, region, target, rule=opts["rule"], calibration=name, store=store,
+                  unreachable="closest")
+    if not opt.reached:
+        notes.append(opt.rule)
 
     log(f"[{name}] verification: {opts['verification_replicates']} piles at the chosen point")
     refined = refine_verification(
-        rs, region, opt.chosen, sim, target, lambda surface: solve_optimum(surface, region, target, opts["rule"],
-                                                                         name, None)[0].chosen,
+        rs, region, opt.chosen, sim, target,
+        lambda surface: optimum(surface.reduced_coefficients, region, target, rule=opts["rule"],
+                                unreachable="closest").chosen,
         held=held, replicates=opts["verification_replicates"], tolerance=opts["verification_tolerance"],
         max_rounds=opts["refine_rounds"], alpha=opts["alpha"], **common)
     for note in refined.notes:

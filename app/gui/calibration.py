@@ -394,12 +394,13 @@ class PipelineSession:
                                                 executor=ex, response=ANGLE, **common)
             elif stage == "optimum":
                 res = pipeline.optimum(self.results["surface"].reduced_coefficients, self.results["ascent"].region,
-                                       s.target_deg, calibration=s.calibration, store=store)
+                                       s.target_deg, calibration=s.calibration, store=store, unreachable="closest")
             else:
                 a = self.results["ascent"]
                 res = pipeline.refine_verification(
                     self.results["surface"], a.region, self.results["optimum"].chosen, sim, s.target_deg,
-                    lambda surface: pipeline.optimum(surface.reduced_coefficients, a.region, s.target_deg).chosen,
+                    lambda surface: pipeline.optimum(surface.reduced_coefficients, a.region, s.target_deg,
+                                                     unreachable="closest").chosen,
                     held=a.held, replicates=s.verification_replicates, tolerance=s.verification_tolerance,
                     max_rounds=s.refine_rounds, alpha=s.alpha, executor=ex, response=ANGLE, **common)
         except Exception as err:
@@ -439,7 +440,8 @@ class PipelineSession:
         elif stage == "optimum":
             v.tables = [("Extent of the level set", res.extent), ("Chosen point", res.chosen)]
             v.surface = self.views["surface"].surface
-            v.notes = [f"{len(res.level_set)} level-set points; rule {res.rule!r}."]
+            v.notes = ([f"{len(res.level_set)} level-set points; rule {res.rule!r}."] if res.reached
+                       else [res.rule + "; the verification tests it."])
         else:  # a RefinedVerification: the last round is the verdict
             last = res.rounds[-1]
             v.tables = [("Verification summary", last.summary), ("Verification runs", last.runs)]
