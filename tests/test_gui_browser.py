@@ -61,9 +61,12 @@ def test_run_button_starts_a_run_and_the_pile_renders(lab, page):
     page.get_by_role("button", name="Run", exact=True).click()
     assert wait(lambda: lab.runner.state != "idle", 30)  # the click started a run
     assert wait(lambda: lab.pile_scene.shown_seq >= 2, 60)  # frames reached the scene
-    page.wait_for_timeout(2500)
-    drawn = seed_pixels(page.screenshot())
-    assert empty < 0.001 and drawn > 0.005, (empty, drawn)
+    # software WebGL on 2 busy cores may draw the first frames late, and the seeds pour in from
+    # the top: poll the screenshot rather than read one frame at a fixed delay. The empty scene
+    # reads 0, the settled 300-seed pile 0.54% of the crop (measured 2026-12-18): wait for 0.2%
+    shares = []
+    assert wait(lambda: shares.append(seed_pixels(page.screenshot())) or shares[-1] > 0.002, 30, 0.5), shares
+    assert empty < 0.001, empty
     assert "steps/s" in page.get_by_text("steps/s").first.inner_text()
 
 
