@@ -1,6 +1,8 @@
 """A reduced seed calibration end to end on the real DEM rig: 600-seed piles in a 12 mm cylinder on a
 short schedule, two factors (seed-seed and seed-steel rolling friction), every stage. About 30 piles
-on one thread: the slowest test here, and the only one that runs the whole procedure on the engine.
+on two worker processes of one thread each (the machine's two cores; a pile's angle does not
+depend on the executor): the slowest test here, and the only one that runs the whole procedure on
+the engine.
 
 Physics asserted: rolling friction raises the pile angle (a positive, significant screening effect,
 a rising ascent path), the verified angle meets the target within the pile-to-pile noise the
@@ -61,7 +63,7 @@ def reduced(tmp_path_factory):
     cfg = d / "reduced.toml"
     cfg.write_text(CONFIG)
     args = ["calibrate", "--component", "seed", "--config", str(cfg), "--store", str(d / "calib.sqlite"),
-            "--executor", "serial", "--threads", "1", "--out", str(d / "run"), "--json"]
+            "--executor", "local", "--workers", "2", "--threads", "1", "--out", str(d / "run"), "--json"]
     return _calibrate(args), args, d
 
 
