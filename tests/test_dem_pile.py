@@ -3,28 +3,42 @@
 3,000 seeds in the 20 mm cylinder (the LIGGGHTS peer's geometry), a shortened schedule (fill
 0.25 s, the cylinder lifted just clear of the column). Sides are 4 azimuthal quadrants. The
 numbers are results, not targets: the open-engine pile is a low mound (see README)."""
+import multiprocessing
+from concurrent.futures import ProcessPoolExecutor
+
 import numpy as np
 import pytest
 
 from dem.contact import ContactModel
 from dem.rigs.lifting_cylinder import LiftingCylinderGeometry, LiftingCylinderTest
+from dem.materials import load_material_card
 from dem.measure import measure_pile_angle
 
 N = 3000
 SCHEDULE = LiftingCylinderGeometry(fill_time_s=0.25, lift_height_m=0.0, rest_max_s=0.3)
 
 
-def _pile(longgu31, rolling, seed):
-    test = LiftingCylinderTest(longgu31, ContactModel(rolling=rolling), n_particles=N, seed=seed,
+def _pile(rolling, seed):
+    # one thread: the fixture runs the two seeds side by side, one per core (two single-thread
+    # piles get more done than one pile on two threads)
+    test = LiftingCylinderTest(load_material_card(), ContactModel(rolling=rolling), n_particles=N, seed=seed,
                                radius_m=0.75e-3, geometry=SCHEDULE)
+    test.sim.threads = 1
     result = test.run()
     quadrants = measure_pile_angle(result.positions_m, result.radii_m, n_sides=4)
     return result, quadrants, test.kinetic_energy_ratio()
 
 
+@pytest.fixture(scope="module")
+def pool():
+    with ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn")) as ex:
+        yield ex
+
+
 @pytest.fixture(scope="module", params=["edem", "relative", "epsd"])
-def piles(request, longgu31):
-    return request.param, _pile(longgu31, request.param, 1), _pile(longgu31, request.param, 2)
+def piles(request, pool):
+    first, second = pool.map(_pile, [request.param] * 2, [1, 2])
+    return request.param, first, second
 
 
 def test_sides_agree_and_seeds_agree(piles):
