@@ -10,6 +10,7 @@ import pandas as pd
 import pytest
 
 from app.gap import GapLab
+from doe.executors import ProcessExecutor
 
 TESTS = ("incline_steel", "rebound", "collision", "free_fall")
 CALIBRATION = ("incline_steel", "rebound.ratio_200mm", "collision")
@@ -21,7 +22,8 @@ TRUE = {"seed-steel.static_friction": 0.50, "seed-steel.restitution": 0.43, "see
 def lab(tmp_path_factory):
     store = tmp_path_factory.mktemp("gap") / "runs.sqlite"
     # these tests have no random input: one centre seed, DEM noise 0
-    lab = GapLab(tests=TESTS, calibration_tests=CALIBRATION, effects=LIBRARY, store=store, seeds=(0,))
+    lab = GapLab(tests=TESTS, calibration_tests=CALIBRATION, effects=LIBRARY, store=store, seeds=(0,),
+                 executor=ProcessExecutor(2))  # the surrogate's battery runs, one per core
     lab.surrogate()
     return lab
 
