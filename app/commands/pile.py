@@ -6,7 +6,7 @@ import json
 from app.io import write_snapshot
 from dem.contact import ROLLING_MODELS, ContactModel
 from dem.materials import DEFAULT_MATERIAL_CARD, load_card_table, load_material_card
-from dem.rigs.lifting_cylinder import DEFAULT_DT_FRACTION, LiftingCylinderGeometry, LiftingCylinderTest
+from dem.rigs.lifting_cylinder import DEFAULT_DT_FRACTION, FILL_PACKINGS, LiftingCylinderGeometry, LiftingCylinderTest
 from dem.simulation import set_threads
 
 NAME = "pile"
@@ -40,6 +40,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--fill-top-mm", type=float, default=d.fill_top_m * 1e3, help="top of the insertion region")
     parser.add_argument("--fill-bottom-mm", type=float, default=d.fill_bottom_m * 1e3,
                         help="bottom of the insertion region (raise it for a taller pour)")
+    parser.add_argument("--fill-packing", choices=FILL_PACKINGS, default=d.fill_packing,
+                        help="where the particles start: a jittered lattice or random places (see "
+                             "dem.rigs.lifting_cylinder.random_pack_cylinder)")
     parser.add_argument("--base-diameter-mm", type=float, default=0.0,
                         help="0: infinite plate (default); >0: fixed-base disc of this diameter")
     parser.add_argument("--fill-time-s", type=float, default=d.fill_time_s)
@@ -61,7 +64,7 @@ def geometry_from_args(args) -> LiftingCylinderGeometry:
         cylinder_inner_diameter_m=args.cylinder_diameter_mm * 1e-3, cylinder_height_m=args.cylinder_height_mm * 1e-3,
         fill_top_m=args.fill_top_mm * 1e-3, fill_bottom_m=args.fill_bottom_mm * 1e-3, fill_time_s=args.fill_time_s,
         lift_speed_m_s=args.lift_speed_m_s, lift_height_m=args.lift_height_mm * 1e-3, rest_max_s=args.rest_max_s,
-        base_diameter_m=args.base_diameter_mm * 1e-3)
+        base_diameter_m=args.base_diameter_mm * 1e-3, fill_packing=args.fill_packing)
 
 
 def seed_radius_m(card_path) -> float:

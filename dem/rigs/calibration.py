@@ -278,7 +278,7 @@ def pile_responses(pile: PileAngle) -> dict[str, float]:
 
 # Geometry fields added after run stores were written, with the value that gives the piles the
 # stores hold: left out of a fingerprint at that value, so those stores stay valid.
-_GEOMETRY_ADDED = {"lay_flat": False}
+_GEOMETRY_ADDED = {"lay_flat": False, "fill_packing": "lattice"}
 
 
 def _fingerprinted_geometry(geometry: LiftingCylinderGeometry) -> dict:
@@ -664,8 +664,8 @@ def load_calibration_config(component: str, config_path: str | Path | None = Non
     unknown = sorted(set(gsec) - known)
     if unknown:
         raise ValueError(f"[geometry] has unknown fields {unknown}; known: {sorted(known)}")
-    # a switch stays a bool (a float 1.0 would change the rig's fingerprint and its meaning)
-    geometry = replace(geometry, **{k: v if isinstance(v, bool) else float(v) for k, v in gsec.items()})
+    # a switch stays a bool and a choice a string (a float 1.0 would change the rig's fingerprint and its meaning)
+    geometry = replace(geometry, **{k: v if isinstance(v, (bool, str)) else float(v) for k, v in gsec.items()})
     fixed = []
     for key, value in raw.get("fixed", {}).items():
         a, b, parameter = parse_pair_parameter(key)

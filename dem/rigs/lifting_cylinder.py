@@ -38,6 +38,10 @@ def disc_mesh(radius_m: float, segments: int = 96):
     return trimesh.Trimesh(vertices=vertices, faces=faces, process=False)
 
 
+FILL_PACKINGS = ("lattice", "random")
+RANDOM_FILL_FRACTION = 0.30  # solid fraction of the random fill: well below random sequential addition's jamming at ~0.38
+
+
 @dataclass(frozen=True)
 class LiftingCylinderGeometry:
     cylinder_inner_diameter_m: float = 0.020
@@ -52,10 +56,14 @@ class LiftingCylinderGeometry:
     settle_ke_ratio: float = 1e-4
     base_diameter_m: float = 0.0            # 0: an infinite plate; > 0: a fixed-base disc of this diameter
     lay_flat: bool = False                  # insert clumps lying (long axis horizontal), in layers one thickness apart
+    fill_packing: str = "lattice"           # "lattice" (pack_cylinder) or "random" (random_pack_cylinder)
 
     def validate(self) -> None:
         for name, value in asdict(self).items():
-            if not (value >= 0 and math.isfinite(value)):
+            if name == "fill_packing":
+                if value not in FILL_PACKINGS:
+                    raise ValueError(f"fill_packing must be one of {FILL_PACKINGS}, got {value!r}")
+            elif not (value >= 0 and math.isfinite(value)):
                 raise ValueError(f"geometry {name} = {value} must be a finite number >= 0")
         if self.cylinder_inner_diameter_m <= 0 or self.cylinder_height_m <= 0 or self.lift_speed_m_s <= 0:
             raise ValueError("cylinder diameter, height and lift speed must be > 0")
@@ -172,6 +180,50 @@ def pack_cylinder(bounding_radii_m: np.ndarray, inner_radius_m: float, z_bottom_
     centres[small_rows] = small_sites[rng.permutation(len(small_sites))[:n_small]]
     jitter = 0.02 * r
     return centres + rng.uniform(-1, 1, centres.shape) * jitter[:, None]
+
+
+def random_pack_cylinder(bounding_radii_m: np.ndarray, inner_radius_m: float, z_bottom_m: float, z_top_m: float,
+                         rng: np.random.Generator, solid_fraction: float = RANDOM_FILL_FRACTION) -> np.ndarray:
+    """Non-overlapping centres at random (random sequential addition, largest first) in the part
+    of the cylinder above z_bottom_m that holds the particles at `solid_fraction`.
+
+    Why not the lattice: its spheres stand one on top of another, 2% of a radius off centre. When
+    rotation is held (`edem-hold`, or EDEM's formula at small timesteps) such stacks do not
+    topple, and the fill stands as a column of them. Dropped from random places, a sphere lands
+    wherever it lands, as a poured one does."""
+    r = np.asarray(bounding_radii_m, dtype=np.float64)
+    if not 0 < solid_fraction < 0.38:
+        raise ValueError(f"solid_fraction = {solid_fraction}: random addition needs 0 < fraction < 0.38")
+    r_max = float(r.max())
+    reach = inner_radius_m - 1.02 * r_max
+    if reach <= 0:
+        raise ValueError(f"particles of radius {r_max * 1e3:.2f} mm do not fit in a cylinder of radius "
+                         f"{inner_radius_m * 1e3:.2f} mm: use a wider cylinder")
+    height = float(np.sum(4.0 / 3.0 * np.pi * r ** 3)) / (solid_fraction * np.pi * reach ** 2) + 2.04 * r_max
+    if z_bottom_m + height > z_top_m:
+        raise ValueError(f"the particles need {height * 1e3:.0f} mm above {z_bottom_m * 1e3:.0f} mm at a solid "
+                         f"fraction of {solid_fraction:g} but the fill region ends at {z_top_m * 1e3:.0f} mm: use "
+                         "fewer particles or a taller cylinder / fill top")
+    cell = 2.04 * r_max
+    grid: dict[tuple[int, int, int], list[tuple[float, float, float, float]]] = {}
+    centres = np.empty((len(r), 3))
+    for i in np.argsort(-r, kind="stable"):
+        ri = float(r[i])
+        lo, hi, rad = z_bottom_m + 1.02 * ri, z_bottom_m + height - 1.02 * ri, inner_radius_m - 1.02 * ri
+        for _ in range(10_000):
+            u = rng.random(3)
+            rho, phi = rad * math.sqrt(u[0]), 2 * math.pi * u[1]
+            x, y, z = rho * math.cos(phi), rho * math.sin(phi), lo + (hi - lo) * u[2]
+            kx, ky, kz = math.floor(x / cell), math.floor(y / cell), math.floor(z / cell)
+            if all((x - a) ** 2 + (y - b) ** 2 + (z - c) ** 2 >= (1.02 * (ri + rj)) ** 2
+                   for dx in (-1, 0, 1) for dy in (-1, 0, 1) for dz in (-1, 0, 1)
+                   for a, b, c, rj in grid.get((kx + dx, ky + dy, kz + dz), ())):
+                break
+        else:
+            raise ValueError(f"no free place found for particle {i} at a solid fraction of {solid_fraction:g}")
+        centres[i] = (x, y, z)
+        grid.setdefault((kx, ky, kz), []).append((x, y, z, ri))
+    return centres
 
 
 @dataclass
@@ -322,8 +374,11 @@ class LiftingCylinderTest:
         bounding = pour.bounding_radii()
         self.particle_diameter_m = float(np.mean(pour.equivalent_diameters()))
         long_axes, half_thickness = pour.long_axes() if geometry.lay_flat else (None, None)
-        centres = pack_cylinder(bounding, r_cyl, geometry.fill_bottom_m, geometry.fill_top_m, rng,
-                                half_thickness_m=half_thickness)
+        if geometry.fill_packing == "random" and not geometry.lay_flat:
+            centres = random_pack_cylinder(bounding, r_cyl, geometry.fill_bottom_m, geometry.fill_top_m, rng)
+        else:
+            centres = pack_cylinder(bounding, r_cyl, geometry.fill_bottom_m, geometry.fill_top_m, rng,
+                                    half_thickness_m=half_thickness)
         state, bodies = build_particles(pour, materials, centres, rng, long_axes=long_axes)
         self.cylinder = Cylinder(base=np.array([0.0, 0.0, geometry.cylinder_gap_m]), axis=np.array([0.0, 0.0, 1.0]),
                                  radius=r_cyl, length=geometry.cylinder_height_m, material=wall_material)

@@ -1,0 +1,58 @@
+"""Where the lifting cylinder's particles start: the jittered lattice and the random fill.
+
+The lattice stands its spheres one on top of another; a fill whose rotation is held keeps such
+stacks (README, "The fill decides whether a held pile stands"). The random fill places them by
+random sequential addition, so a sphere has nothing right beneath it to balance on."""
+import numpy as np
+import pytest
+from scipy.spatial import cKDTree
+
+from dem.rigs.lifting_cylinder import (RANDOM_FILL_FRACTION, LiftingCylinderGeometry, pack_cylinder,
+                                       random_pack_cylinder)
+
+R_CYL, Z0, Z1 = 0.010, 0.002, 0.086
+
+
+def _stacked_share(centres, radii):
+    """Share of spheres whose nearest lower neighbour in contact range lies within 6% of a
+    radius of straight below (the lattice's jitter gives at most 2% per axis on each sphere)."""
+    tree = cKDTree(centres)
+    stacked = 0
+    for i, c in enumerate(centres):
+        for j in tree.query_ball_point(c, 2.3 * radii.max()):
+            d = c - centres[j]
+            if j != i and d[2] > 0 and np.hypot(d[0], d[1]) < 0.06 * radii[i]:
+                stacked += 1
+                break
+    return stacked / len(centres)
+
+
+@pytest.mark.parametrize("spread", [0.0, 0.15])
+def test_random_fill_places_every_particle_apart_inside_the_cylinder(spread):
+    rng = np.random.default_rng(3)
+    radii = 0.75e-3 * np.clip(rng.normal(1.0, spread, 2000), 1 - 2 * spread, 1 + 2 * spread)
+    c = random_pack_cylinder(radii, R_CYL, Z0, Z1, np.random.default_rng(4))
+    pairs = cKDTree(c).query_pairs(2.5 * radii.max(), output_type="ndarray")
+    gaps = np.linalg.norm(c[pairs[:, 0]] - c[pairs[:, 1]], axis=1) - radii[pairs].sum(axis=1)
+    assert gaps.min() >= 0.02 * radii[pairs].sum(axis=1).min() * 0.999  # the 2% clearance it keeps
+    assert (np.hypot(c[:, 0], c[:, 1]) + radii <= R_CYL).all() and (c[:, 2] - radii >= Z0).all()
+    # the occupied height holds the particles at the stated solid fraction
+    height = (c[:, 2] + radii).max() - Z0
+    reach = R_CYL - 1.02 * radii.max()
+    fraction = (4 / 3 * np.pi * radii ** 3).sum() / (np.pi * reach ** 2 * height)
+    assert RANDOM_FILL_FRACTION * 0.95 < fraction < RANDOM_FILL_FRACTION * 1.1
+
+
+def test_the_lattice_stacks_its_spheres_and_the_random_fill_does_not():
+    radii = np.full(1500, 0.75e-3)
+    lattice = pack_cylinder(radii, R_CYL, Z0, Z1, np.random.default_rng(1))
+    rand = random_pack_cylinder(radii, R_CYL, Z0, Z1, np.random.default_rng(1))
+    assert _stacked_share(lattice, radii) > 0.8
+    assert _stacked_share(rand, radii) < 0.01
+
+
+def test_a_random_fill_that_does_not_fit_or_an_unknown_packing_is_refused():
+    with pytest.raises(ValueError, match="fill region ends"):
+        random_pack_cylinder(np.full(6000, 0.75e-3), R_CYL, Z0, Z1, np.random.default_rng(0))
+    with pytest.raises(ValueError, match="fill_packing must be one of"):
+        LiftingCylinderGeometry(fill_packing="poured").validate()
