@@ -10,7 +10,7 @@ import pandas as pd
 import pytest
 
 from app.commands.calibrate import import_results, run_calibration, write_outputs
-from app.commands.pile import card_dt_fraction
+from app.commands.pile import card_dt_fraction, card_fill_packing
 from dem.materials import DEFAULT_MATERIAL_CARD, load_card_table, load_material_card
 from dem.rigs.calibration import (PileSimulator, load_calibration_config, paper_table07, paper_table10_steps,
                                   range_flags)
@@ -167,6 +167,7 @@ def test_the_path_runs_past_the_screening_region_until_it_brackets_the_target(tm
     # `reposelab pile --material CARD` runs at the timestep the card was calibrated at
     assert card_dt_fraction(files["card"]) == cfg.simulator.dt_fraction == 0.1
     assert card_dt_fraction(DEFAULT_MATERIAL_CARD) == DEFAULT_DT_FRACTION
+    assert card_fill_packing(files["card"]) == card_fill_packing(DEFAULT_MATERIAL_CARD) == "lattice"
     assert len(written["out_of_measured_range"]) == 2
     rounds = written["tables"]["verification_rounds"]  # one round: the first verification passed
     assert len(out.refinement.rounds) == 1 and rounds["columns"][0] == "round" and len(rounds["rows"]) == 1
@@ -362,3 +363,17 @@ def test_a_one_factor_path_gets_a_second_surface_factor_the_next_largest_effect(
     assert "next largest screening effect" in note
     two = pd.concat([region, wide.iloc[[1]]], ignore_index=True)
     assert widen_region(cfg, two, still_held, effects)[2] == ""  # two factors: nothing added
+
+
+def test_a_random_fill_is_its_own_rig_and_its_card_says_so(tmp_path):
+    lattice = load_calibration_config("seed").simulator
+    rand = load_calibration_config("seed", overrides={"geometry": {"fill_packing": "random"}}).simulator
+    assert rand.geometry.fill_packing == "random" and rand.settings()["geometry"]["fill_packing"] == "random"
+    # stores written before the field existed stay valid: the lattice is left out of the fingerprint
+    assert "fill_packing" not in lattice.settings()["geometry"]
+    assert rand.settings() != lattice.settings()
+    card = tmp_path / "card.toml"
+    card.write_text(Path(DEFAULT_MATERIAL_CARD).read_text() + '\n[calibration.geometry]\nfill_packing = "random"\n')
+    assert card_fill_packing(card) == "random"
+    with pytest.raises(ValueError, match="fill_packing must be one of"):
+        load_calibration_config("seed", overrides={"geometry": {"fill_packing": "poured"}})

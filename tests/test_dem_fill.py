@@ -56,3 +56,23 @@ def test_a_random_fill_that_does_not_fit_or_an_unknown_packing_is_refused():
         random_pack_cylinder(np.full(6000, 0.75e-3), R_CYL, Z0, Z1, np.random.default_rng(0))
     with pytest.raises(ValueError, match="fill_packing must be one of"):
         LiftingCylinderGeometry(fill_packing="poured").validate()
+
+
+def test_with_rotation_held_the_lattice_fill_stands_and_the_random_fill_spreads(longgu31):
+    # the paper's seed set with `edem-hold` (no rolling creep): 600 seeds, the cylinder lifted clear
+    from dem.contact import ContactModel
+    from dem.rigs.lifting_cylinder import LiftingCylinderTest
+
+    heights = {}
+    for packing in ("lattice", "random"):
+        g = LiftingCylinderGeometry(fill_time_s=0.3, lift_height_m=0.0, rest_max_s=0.3, fill_packing=packing)
+        test = LiftingCylinderTest(longgu31, ContactModel(rolling="edem-hold"), n_particles=600, seed=1,
+                                   radius_m=0.75e-3, geometry=g)
+        top = float((test.sim.state.x[:, 2] + test.sim.state.radius).max()) - g.fill_bottom_m  # once on the plate
+        heights[packing] = (test.run().pile_height_m, top)
+    # the lattice's six layers of stacks (9.45 mm) land on the plate and do not move when the wall
+    # goes (9.0 mm measured); a random fill
+    # of the same seeds, dropped from higher, spreads to a mound about three diameters high
+    column, lattice_top = heights["lattice"]
+    assert column > 0.9 * lattice_top
+    assert heights["random"][0] < 0.6 * column

@@ -40,9 +40,10 @@ def add_arguments(parser) -> None:
     parser.add_argument("--fill-top-mm", type=float, default=d.fill_top_m * 1e3, help="top of the insertion region")
     parser.add_argument("--fill-bottom-mm", type=float, default=d.fill_bottom_m * 1e3,
                         help="bottom of the insertion region (raise it for a taller pour)")
-    parser.add_argument("--fill-packing", choices=FILL_PACKINGS, default=d.fill_packing,
+    parser.add_argument("--fill-packing", choices=FILL_PACKINGS, default=None,
                         help="where the particles start: a jittered lattice or random places (see "
-                             "dem.rigs.lifting_cylinder.random_pack_cylinder)")
+                             "dem.rigs.lifting_cylinder.random_pack_cylinder); default: the one a calibrated "
+                             f"card was calibrated with, else {d.fill_packing}")
     parser.add_argument("--base-diameter-mm", type=float, default=0.0,
                         help="0: infinite plate (default); >0: fixed-base disc of this diameter")
     parser.add_argument("--fill-time-s", type=float, default=d.fill_time_s)
@@ -60,11 +61,12 @@ def add_arguments(parser) -> None:
 
 
 def geometry_from_args(args) -> LiftingCylinderGeometry:
+    packing = card_fill_packing(args.material) if args.fill_packing is None else args.fill_packing
     return LiftingCylinderGeometry(
         cylinder_inner_diameter_m=args.cylinder_diameter_mm * 1e-3, cylinder_height_m=args.cylinder_height_mm * 1e-3,
         fill_top_m=args.fill_top_mm * 1e-3, fill_bottom_m=args.fill_bottom_mm * 1e-3, fill_time_s=args.fill_time_s,
         lift_speed_m_s=args.lift_speed_m_s, lift_height_m=args.lift_height_mm * 1e-3, rest_max_s=args.rest_max_s,
-        base_diameter_m=args.base_diameter_mm * 1e-3, fill_packing=args.fill_packing)
+        base_diameter_m=args.base_diameter_mm * 1e-3, fill_packing=packing)
 
 
 def seed_radius_m(card_path) -> float:
@@ -75,6 +77,13 @@ def card_dt_fraction(card_path) -> float:
     """The timestep a card written by `reposelab calibrate` was calibrated at; DEFAULT_DT_FRACTION
     for other cards. Its values hold at that step only: EDEM's rolling torque creeps with dt."""
     return float(load_card_table(card_path).get("calibration", {}).get("dt_fraction", DEFAULT_DT_FRACTION))
+
+
+def card_fill_packing(card_path) -> str:
+    """The fill a card written by `reposelab calibrate` was calibrated with (its [calibration]
+    geometry); the rig's default for other cards. The fill moves the angle (README, "The fill")."""
+    geometry = load_card_table(card_path).get("calibration", {}).get("geometry", {})
+    return str(geometry.get("fill_packing", LiftingCylinderGeometry().fill_packing))
 
 
 def run(args) -> int:
