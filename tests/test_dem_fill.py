@@ -56,6 +56,8 @@ def test_a_random_fill_that_does_not_fit_or_an_unknown_packing_is_refused():
         random_pack_cylinder(np.full(6000, 0.75e-3), R_CYL, Z0, Z1, np.random.default_rng(0))
     with pytest.raises(ValueError, match="fill_packing must be one of"):
         LiftingCylinderGeometry(fill_packing="poured").validate()
+    with pytest.raises(ValueError, match="needs fill_packing 'lattice'"):
+        LiftingCylinderGeometry(fill_packing="random", lay_flat=True).validate()
 
 
 def test_with_rotation_held_the_lattice_fill_stands_and_the_random_fill_spreads(longgu31):

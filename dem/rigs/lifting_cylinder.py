@@ -69,6 +69,8 @@ class LiftingCylinderGeometry:
             raise ValueError("cylinder diameter, height and lift speed must be > 0")
         if self.fill_bottom_m >= self.fill_top_m:
             raise ValueError(f"fill bottom {self.fill_bottom_m} m must lie below the fill top {self.fill_top_m} m")
+        if self.lay_flat and self.fill_packing != "lattice":
+            raise ValueError("lay_flat inserts clumps in layers one thickness apart: it needs fill_packing 'lattice'")
         if 0 < self.base_diameter_m < self.cylinder_inner_diameter_m:
             raise ValueError("a fixed-base disc must be at least as wide as the cylinder")
         if self.fill_top_m > self.cylinder_height_m + self.cylinder_gap_m:
@@ -374,7 +376,7 @@ class LiftingCylinderTest:
         bounding = pour.bounding_radii()
         self.particle_diameter_m = float(np.mean(pour.equivalent_diameters()))
         long_axes, half_thickness = pour.long_axes() if geometry.lay_flat else (None, None)
-        if geometry.fill_packing == "random" and not geometry.lay_flat:
+        if geometry.fill_packing == "random":
             centres = random_pack_cylinder(bounding, r_cyl, geometry.fill_bottom_m, geometry.fill_top_m, rng)
         else:
             centres = pack_cylinder(bounding, r_cyl, geometry.fill_bottom_m, geometry.fill_top_m, rng,
