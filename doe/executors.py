@@ -35,10 +35,14 @@ class SerialExecutor:
 
 
 class ProcessExecutor:
-    """Local worker processes (concurrent.futures). `function` and items must be picklable."""
+    """Local worker processes (concurrent.futures). `function` and items must be picklable.
+
+    Workers start by "spawn" unless told otherwise: a fork copies a parent that may already run
+    thread pools (an OpenMP team that ran a simulation), and such a child can hang or be killed
+    (GNU OpenMP terminates it: "fork() called from a process already using GNU OpenMP")."""
 
     def __init__(self, max_workers: int | None = None, progress: ProgressCallback | None = None,
-                 start_method: str | None = None):
+                 start_method: str | None = "spawn"):
         if max_workers is not None and max_workers < 1:
             raise ValueError(f"max_workers must be at least 1, got {max_workers}")
         self.max_workers = max_workers or max(1, (os.cpu_count() or 2) - 1)

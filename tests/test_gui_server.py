@@ -100,6 +100,15 @@ def test_bad_settings_notify_and_keep_everything(lab):
     assert lab.contacts.value("seed", "steel", "static_friction") == 0.56
 
 
+def test_the_fill_dropdown_reaches_the_rig(lab):
+    assert lab.pile_settings().geometry().fill_packing == "lattice"
+    lab.pile_packing.value = "random"
+    try:
+        assert lab.pile_settings().geometry().fill_packing == "random"
+    finally:
+        lab.pile_packing.value = "lattice"
+
+
 def test_recording_upload_replays(lab):
     assert lab.recording is not None
     data = lab.recording.to_bytes()

@@ -47,13 +47,14 @@ class PileSettings:
     rest_max_s: float = LiftingCylinderGeometry.rest_max_s
     dt_fraction: float = 0.2
     cylinder_diameter_mm: float = LiftingCylinderGeometry.cylinder_inner_diameter_m * 1e3
+    fill_packing: str = LiftingCylinderGeometry.fill_packing
     threads: int | None = None   # numba threads of the engine; None: dem's choice (serial for small piles)
 
     def geometry(self) -> LiftingCylinderGeometry:
         return replace(LiftingCylinderGeometry(), cylinder_inner_diameter_m=float(self.cylinder_diameter_mm) * 1e-3,
                        fill_time_s=float(self.fill_time_s),
                        lift_speed_m_s=float(self.lift_speed_m_s), lift_height_m=float(self.lift_height_mm) * 1e-3,
-                       rest_max_s=float(self.rest_max_s))
+                       rest_max_s=float(self.rest_max_s), fill_packing=str(self.fill_packing))
 
     def validate(self) -> None:
         if not (10 <= int(self.n_particles) <= 200_000):

@@ -33,7 +33,7 @@ from app.gui.calibration import (CLASSROOM_SEEDS, STAGE_KEYS, STAGE_TITLES, Pipe
 from app.gui.contacts import PARAMETER_LABELS, PRESETS, SLIDER_SPAN, ContactsModel
 from app.gui.engine import PileRecording, PileRunner, PileSettings, generatrices, pile_generatrices
 from app.gui.gap import GapSession, GapTab
-from dem.rigs.lifting_cylinder import Pour
+from dem.rigs.lifting_cylinder import FILL_PACKINGS, Pour
 from app.gui.particles import COMPONENTS, MAX_MESH_BYTES, ParticlesModel
 from app.gui.pile_view import BodyBatch, PileScene
 from app.gui.tables import markdown_table, pareto_html
@@ -430,6 +430,9 @@ class ReposeLab:
                                                   "the browser drawing it")
             self.pile_dia = g.add_number("Cylinder diameter (mm)", s.cylinder_diameter_mm, min=5.0, max=500.0,
                                          step=1.0, hint="the paper's measuring cylinder: 20 mm")
+            self.pile_packing = g.add_dropdown("Fill", FILL_PACKINGS, initial_value=s.fill_packing,
+                                               hint="where the seeds start: 'lattice' stacks them, and with "
+                                                    "rotation held (edem-hold) the stacks stand; 'random' does not")
         self.pile_run = g.add_button("Run", icon=viser.Icon.PLAYER_PLAY, color="green")
         self.pile_run.on_click(self._guard("start the pile run", self._on_run))
         self.pile_pause = g.add_button("Pause", icon=viser.Icon.PLAYER_PAUSE)
@@ -463,7 +466,7 @@ class ReposeLab:
         return PileSettings(n_particles=int(self.pile_n.value), seed=int(self.pile_seed.value),
                             fill_time_s=float(self.pile_fill.value), lift_speed_m_s=float(self.pile_lift.value),
                             rest_max_s=float(self.pile_rest.value), radius_sd_mm=float(self.pile_sd.value),
-                            cylinder_diameter_mm=float(self.pile_dia.value),
+                            cylinder_diameter_mm=float(self.pile_dia.value), fill_packing=str(self.pile_packing.value),
                             threads=int(self.pile_threads.value) or lab_engine_threads())
 
     def _pour(self) -> Pour | None:
