@@ -71,11 +71,13 @@ def test_run_button_starts_a_run_and_the_pile_renders(lab, page):
 
 
 def test_a_slider_changes_a_parameter_the_engine_uses(lab, page):
-    # the Run click is the test above; here the run is started and paused from the server side,
+    # the Run click is the test above; here a fresh run is started and paused from the server side,
     # so a slow software-rendered page cannot make this test about clicking instead of the slider
-    if not lab.runner.busy:
-        lab.pile_run.value = True
-        assert wait(lambda: lab.runner.busy, 60)
+    # (and the run above, which may be about to finish, cannot end before the pause arrives)
+    lab.pile_reset.value = True
+    assert wait(lambda: not lab.runner.busy, 60)
+    lab.pile_run.value = True
+    assert wait(lambda: lab.runner.busy, 60)
     lab.pile_pause.value = True
     assert wait(lambda: lab.runner.state == "paused", 60)
     page.get_by_role("tab", name="Contacts").click()
