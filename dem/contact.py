@@ -50,7 +50,9 @@ rolling    one of ROLLING_MODELS:
   "edem-hold" the same torque against the spin its other torques leave after the step,
              u = w_i + dt tau_other / I_i (clumps: their angular momentum), limited to what
              stops u: |tau_r| = min(C, I_i |u| / dt). Below the onset a particle at rest stays
-             at rest (1e-19 rad in the test above), at any dt.
+             at rest (1e-19 rad in the test above), at any dt. A sphere balanced on another
+             stays too: start such runs from a random fill, not the lifting cylinder's lattice
+             (README, "The fill decides whether a held pile stands").
   "relative" Ai et al. (2011) type A, EDEM's RVD, LIGGGHTS's `cdt`: w_r = (w_i - w_j) projected
              on the tangent plane, tau_i = -mu_r F_n^el R* w_r/|w_r| = -tau_j, with the elastic
              Hertz force F_n^el as LIGGGHTS does.
