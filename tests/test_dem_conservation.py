@@ -8,7 +8,6 @@ from dem.contact import ContactModel
 from dem.simulation import Simulation
 from dem.state import spheres
 from dem.walls import Plane
-from tests.conftest import by_id
 
 R = 0.75e-3
 

@@ -1,7 +1,6 @@
 """The lab on a real viser server, driven from Python without a browser: `button.value = True`
 runs its on_click callbacks, `slider.value = x` its on_update callbacks (event.client is None)."""
 import socket
-import time
 
 import numpy as np
 import pytest

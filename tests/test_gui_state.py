@@ -14,11 +14,11 @@ import pytest
 import trimesh
 
 from app.gui import cardfile
-from app.gui.calibration import (STAGE_KEYS, PaperStages, PipelineSession, PipelineSettings, paper_factors,
+from app.gui.calibration import (STAGE_KEYS, PipelineSession, PipelineSettings, paper_factors,
                                  paper_stages_for, paper_surrogate, stage_text)
 from app.gui.charts import contour_image, level_segments
 from app.gui.contacts import MAX_CARD_BYTES, PRESETS, ContactsModel, load_material_card_from_text
-from app.gui.engine import Frame, PileRecording, PileRunner, PileSettings, generatrices
+from app.gui.engine import PileRecording, PileRunner, PileSettings, generatrices
 from app.gui.particles import MAX_MESH_BYTES, ParticlesModel
 from app.gui.tables import markdown_table, pareto_html
 from dem.contact import P_BETA, P_MU_R, P_MU_S, damping_ratio_from_restitution
