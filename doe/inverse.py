@@ -48,6 +48,14 @@ def _check_degree(coefficients: pd.DataFrame, names: list[str]) -> None:
                 raise ValueError(f"term {t!r}: the level-set solver handles models up to quadratic per factor")
 
 
+def _cube_points(k: int, per_axis: int) -> np.ndarray:
+    """The (per_axis^k, k) grid of coded points spanning [-1, 1]^k; one empty point for k = 0."""
+    if k == 0:
+        return np.zeros((1, 0))
+    g = np.linspace(-1, 1, per_axis)
+    return np.array(np.meshgrid(*[g] * k, indexing="ij")).reshape(k, -1).T
+
+
 def level_set_points(coefficients: pd.DataFrame, factor_names, target: float,
                      grid_points: int | None = None) -> pd.DataFrame:
     """Coded points in [-1, 1]^k with predicted == target, columns = factor names."""
@@ -56,13 +64,10 @@ def level_set_points(coefficients: pd.DataFrame, factor_names, target: float,
     k = len(names)
     if grid_points is None:
         grid_points = 1 if k == 1 else int(min(101, max(3, np.floor(20000 ** (1 / (k - 1))))))
-    grid = np.linspace(-1, 1, grid_points)
     found = []
     for j, axis in enumerate(names):
         others = [n for n in names if n != axis]
-        mesh = np.array(np.meshgrid(*[grid] * len(others), indexing="ij")).reshape(len(others), -1).T \
-            if others else np.zeros((1, 0))
-        base = pd.DataFrame(mesh, columns=others)
+        base = pd.DataFrame(_cube_points(len(others), grid_points), columns=others)
         values = {}
         for t in (-1.0, 0.0, 1.0):
             pts = base.copy()
@@ -99,9 +104,7 @@ def _quadratic_roots(a, b, c):
 
 def prediction_range(coefficients: pd.DataFrame, factor_names, grid_points: int = 11) -> tuple[float, float]:
     names = list(factor_names)
-    grid = np.linspace(-1, 1, grid_points)
-    mesh = np.array(np.meshgrid(*[grid] * len(names), indexing="ij")).reshape(len(names), -1).T
-    y = predict(coefficients, pd.DataFrame(mesh, columns=names))
+    y = predict(coefficients, pd.DataFrame(_cube_points(len(names), grid_points), columns=names))
     return float(y.min()), float(y.max())
 
 
@@ -165,8 +168,7 @@ def closest_prediction(coefficients: pd.DataFrame, factors, target: float) -> In
     fs = as_factors(factors)
     names = [f.name for f in fs]
     k = len(names)
-    g = np.linspace(-1, 1, 41 if k <= 2 else 21 if k == 3 else 9)
-    grid = np.array(np.meshgrid(*[g] * k, indexing="ij")).reshape(k, -1).T
+    grid = _cube_points(k, 41 if k <= 2 else 21 if k == 3 else 9)
     y = predict(coefficients, pd.DataFrame(grid, columns=names))
     gap = np.abs(y - target)
     ties = np.flatnonzero(gap <= gap.min() + 1e-9)

@@ -9,7 +9,7 @@ inverse solution for the measured angle), stated so a DEM rig can be dropped in 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Mapping
+from typing import Callable, Mapping
 
 import numpy as np
 import pandas as pd
@@ -313,6 +313,14 @@ def optimum(coefficients: pd.DataFrame, region: pd.DataFrame, target: float, rul
     return inv
 
 
+def surface_solver(region: pd.DataFrame, target: float, rule: str = "nearest_centre",
+                   unreachable: str = "raise") -> Callable[[ResponseSurface], pd.DataFrame]:
+    """`solve` for `refine_verification`: a refitted surface's reduced model solved as `optimum`
+    solves it (nothing stored), its chosen point returned."""
+    return lambda surface: optimum(surface.reduced_coefficients, region, target, rule=rule,
+                                   unreachable=unreachable).chosen
+
+
 def verification(region: pd.DataFrame, point: pd.DataFrame, simulate: Simulate, target: float,
                  held: Mapping[str, float] | pd.DataFrame | None = None, replicates: int = 3,
                  response: str | None = None, seed: int = 0, calibration: str = "calibration",
@@ -446,9 +454,7 @@ def calibrate(factors, simulate: Simulate, target: float,
     opt = optimum(rs.reduced_coefficients, a.region, target, rule=rule, calibration=calibration, store=store,
                   unreachable=unreachable)
     refined = refine_verification(
-        rs, a.region, opt.chosen, simulate, target,
-        lambda surface: optimum(surface.reduced_coefficients, a.region, target, rule=rule,
-                                unreachable=unreachable).chosen,
+        rs, a.region, opt.chosen, simulate, target, surface_solver(a.region, target, rule, unreachable),
         held=a.held, replicates=verification_replicates, tolerance=verification_tolerance,
         max_rounds=refine_rounds, alpha=alpha, **common)
     return Calibration(screening=s, ascent=a, surface=rs, optimum=opt, verification=refined.rounds[-1])

@@ -42,7 +42,7 @@ from doe.factors import as_factors
 from doe.inverse import Inversion
 from doe.paper import printed_anova
 from doe.pipeline import Ascent, RefinedVerification, ResponseSurface, Screening, Verification, ascent, optimum, \
-    refine_verification, response_surface, screening
+    refine_verification, response_surface, screening, surface_solver
 from doe.report import json_safe, records, text_table
 from doe.runstore import RunStore, code_version, run_key, utc_now
 
@@ -397,9 +397,7 @@ def run_calibration(config: CalibrationConfig, store: RunStore, executor=None, c
 
     log(f"[{name}] verification: {opts['verification_replicates']} piles at the chosen point")
     refined = refine_verification(
-        rs, region, opt.chosen, sim, target,
-        lambda surface: optimum(surface.reduced_coefficients, region, target, rule=opts["rule"],
-                                unreachable="closest").chosen,
+        rs, region, opt.chosen, sim, target, surface_solver(region, target, opts["rule"], "closest"),
         held=held, replicates=opts["verification_replicates"], tolerance=opts["verification_tolerance"],
         max_rounds=opts["refine_rounds"], alpha=opts["alpha"], **common)
     for note in refined.notes:

@@ -399,8 +399,7 @@ class PipelineSession:
                 a = self.results["ascent"]
                 res = pipeline.refine_verification(
                     self.results["surface"], a.region, self.results["optimum"].chosen, sim, s.target_deg,
-                    lambda surface: pipeline.optimum(surface.reduced_coefficients, a.region, s.target_deg,
-                                                     unreachable="closest").chosen,
+                    pipeline.surface_solver(a.region, s.target_deg, unreachable="closest"),
                     held=a.held, replicates=s.verification_replicates, tolerance=s.verification_tolerance,
                     max_rounds=s.refine_rounds, alpha=s.alpha, executor=ex, response=ANGLE, **common)
         except Exception as err:
