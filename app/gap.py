@@ -85,10 +85,12 @@ class GapLab:
     executor: object = None
     progress: Callable[[str], None] | None = None
     alpha: float = 0.01
+    force_velocity: str = BatterySimulator.force_velocity  # dem.contact.FORCE_VELOCITIES
     _surrogate: Surrogate | None = field(default=None, repr=False)
 
     def __post_init__(self):
-        self.sim = BatterySimulator(self.component, self.tests, self.size, str(self.card))
+        self.sim = BatterySimulator(self.component, self.tests, self.size, str(self.card),
+                                    force_velocity=self.force_velocity)
         if self.calibration_tests is None:
             self.calibration_tests = tuple(t for t in battery.CALIBRATION_TESTS
                                            if self.tests is None or t.split(".")[0] in self.tests)
@@ -96,7 +98,7 @@ class GapLab:
     @property
     def stage(self) -> str:
         tests = ",".join(self.tests) if self.tests else "all"
-        return f"diagnosis/{self.component}/{self.size}/{tests}/protocol{battery.PROTOCOL}"
+        return f"diagnosis/{self.component}/{self.size}/{tests}/protocol{battery.PROTOCOL}/{self.force_velocity}"
 
     def _store(self):
         return RunStore(self.store) if self.store is not None else None

@@ -62,6 +62,18 @@ rolling    one of ROLLING_MODELS:
              not fully mobilised, I_r = 1/(1/(I_i + m_i R_i^2) + 1/(I_j + m_j R_j^2)).
   "off"      no rolling resistance.
 
+force velocity, the velocity every velocity-dependent term sees (damping, the tangential
+           spring's increment, the rolling direction, air drag), one of FORCE_VELOCITIES:
+  "predicted"  (default) free spheres' v + dt/2 a: predicted to the positions' time, so the
+             damping is second-order accurate. For a linear contact of frequency w and damping
+             ratio zeta the step is stable for w dt below 1.28 at zeta 0.23, 0.83 at 0.5 and
+             1/(2 zeta) when zeta >> 1 (dem.timestep.damped_step_limit).
+  "half-step" the half-kicked velocity, as LIGGGHTS/LAMMPS's velocity Verlet: first order in
+             the damping, stable for w dt < 2 (sqrt(1 + zeta^2) - zeta): 1.59, 1.24, 1/zeta.
+             The wider limit matters for strongly damped contacts (the viscoelastic term; README
+             "The velocity the damping sees").
+           Clump spheres always see their body's half-step velocity.
+
 A fixed sphere (State.locked == 2) and a wall are partners of infinite mass: m* and I_r are
 then the free side's.
 
@@ -79,6 +91,7 @@ from dem.materials import MaterialSet
 
 ROLLING_MODELS = {"off": 0, "edem": 1, "relative": 2, "epsd": 3, "edem-hold": 4}
 COHESION_MODELS = {"off": 0, "sjkr": 1}
+FORCE_VELOCITIES = {"predicted": 1.0, "half-step": 0.0}  # the share of dt/2 a added to the half-kicked v
 
 # Column layout of the pair table (table[mat_i, mat_j, column]). P_COHESION: SJKR k (J/m^3,
 # 0 unless the model's cohesion is "sjkr"); P_VISCOUS_TIME: Brilliantov A (s).
@@ -110,6 +123,7 @@ class ContactModel:
     rolling: str = "edem"
     cohesion: str = "off"
     epsd_damping_ratio: float = 0.3  # eta_r of type C (Ai et al. 2011 recommend 0.3)
+    force_velocity: str = "predicted"
 
     def __post_init__(self):
         if self.rolling not in ROLLING_MODELS:
@@ -118,10 +132,16 @@ class ContactModel:
             raise ValueError(f"cohesion model {self.cohesion!r} unknown; choose one of {list(COHESION_MODELS)}")
         if not (0.0 <= self.epsd_damping_ratio <= 1.0):
             raise ValueError(f"epsd damping ratio {self.epsd_damping_ratio} must lie in [0, 1]")
+        if self.force_velocity not in FORCE_VELOCITIES:
+            raise ValueError(f"force velocity {self.force_velocity!r} unknown; choose one of {list(FORCE_VELOCITIES)}")
 
     @property
     def rolling_code(self) -> int:
         return ROLLING_MODELS[self.rolling]
+
+    @property
+    def force_prediction(self) -> float:
+        return FORCE_VELOCITIES[self.force_velocity]
 
 
 def build_pair_table(materials: MaterialSet, model: ContactModel) -> np.ndarray:

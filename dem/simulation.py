@@ -23,7 +23,7 @@ from typing import Callable
 import numba
 import numpy as np
 
-from dem.contact import ContactModel, build_pair_table
+from dem.contact import P_VISCOUS_TIME, ContactModel, build_pair_table
 from dem.effects import Air
 from dem.kernels.energy import hertz_elastic_energy
 from dem.kernels.forces import gather_walls_kick, kick_drift, pair_forces
@@ -271,7 +271,7 @@ class Simulation:
     def _step(self) -> None:
         s, nl, wl, b = self.state, self.nlist, self.walls, self.bodies
         moved = kick_drift(s.x, s.v, s.w, s.f, s.t, s.mass, s.moment, s.locked, s.body, self._x_ref, self.dt,
-                           0.5 * self.skin, self._vp, self._wp)
+                           0.5 * self.skin, self._vp, self._wp, self.model.force_prediction)
         if b.n:
             moved += body_kick_drift(b.x, b.v, b.L, b.q, b.f, b.t, b.mass, b.inertia, self.dt, self._body_start,
                                      self._body_rows, s.offset, s.x, s.v, s.w, self._x_ref, 0.5 * self.skin,
@@ -357,12 +357,20 @@ class Simulation:
                 raise SimulationDiverged(
                     f"run diverged by step {bad_step}: {problem}. Rolled back to the last good state (step "
                     f"{self.step_count}). Reduce dt_fraction (dt now {self.dt:.3g} s, {self.dt / self.t_rayleigh:.0%} of "
-                    f"the Rayleigh time) or check the material moduli and initial overlaps.",
+                    f"the Rayleigh time) or check the material moduli and initial overlaps.{self._damping_hint()}",
                     self.state.copy(), self.step_count)
             good = self._snapshot()
             if until is not None and until(self):
                 break
         return done
+
+    def _damping_hint(self) -> str:
+        """Strong viscous damping narrows the stable step, twice as much with the predicted
+        velocity (dem.timestep.damped_step_limit): say so when the pair table has it."""
+        if self.model.force_velocity != "predicted" or not np.any(self.table[:, :, P_VISCOUS_TIME] > 0):
+            return ""
+        return (" The viscoelastic term damps contacts strongly; with ContactModel(force_velocity='half-step') "
+                "the step's stable limit under damping is wider (README, 'The velocity the damping sees').")
 
     def _divergence(self) -> str:
         s = self.state

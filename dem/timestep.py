@@ -34,3 +34,20 @@ def check_timestep(dt: float, t_rayleigh: float) -> None:
             f"timestep {dt:.3g} s is unsafe: it exceeds {MAX_RAYLEIGH_FRACTION:.0%} of the Rayleigh time "
             f"{t_rayleigh:.3g} s of the softest/smallest particle (limit {MAX_RAYLEIGH_FRACTION * t_rayleigh:.3g} s); "
             f"use a smaller dt or dt_fraction <= {MAX_RAYLEIGH_FRACTION}")
+
+
+
+def damped_step_limit(zeta: float, force_velocity: str = "predicted") -> float:
+    """Largest w dt at which the engine's velocity Verlet is stable on a linear contact of
+    frequency w and damping ratio zeta >= 0 (a = -w^2 x - 2 zeta w u, u the velocity the force
+    pass sees): 2 (sqrt(1 + z^2) - z) with z = zeta for the half-step velocity (the classical
+    bound) and z = 2 zeta for the predicted one, whose extrapolated velocity acts like twice
+    the damping. Derived from the step's amplification matrix (tests/test_dem_timestep.py)."""
+    from dem.contact import FORCE_VELOCITIES
+
+    if not (zeta >= 0 and math.isfinite(zeta)):
+        raise ValueError(f"damping ratio {zeta} must be a finite number >= 0")
+    if force_velocity not in FORCE_VELOCITIES:
+        raise ValueError(f"force velocity {force_velocity!r} unknown; choose one of {list(FORCE_VELOCITIES)}")
+    z = (1.0 + FORCE_VELOCITIES[force_velocity]) * zeta
+    return 2.0 * (math.sqrt(1.0 + z * z) - z)

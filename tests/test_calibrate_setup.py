@@ -10,7 +10,7 @@ import pandas as pd
 import pytest
 
 from app.commands.calibrate import import_results, run_calibration, write_outputs
-from app.commands.pile import card_dt_fraction, card_fill_packing
+from app.commands.pile import card_dt_fraction, card_fill_packing, card_force_velocity
 from dem.materials import DEFAULT_MATERIAL_CARD, load_card_table, load_material_card
 from dem.rigs.calibration import (PileSimulator, load_calibration_config, paper_table07, paper_table10_steps,
                                   range_flags)
@@ -168,6 +168,7 @@ def test_the_path_runs_past_the_screening_region_until_it_brackets_the_target(tm
     assert card_dt_fraction(files["card"]) == cfg.simulator.dt_fraction == 0.1
     assert card_dt_fraction(DEFAULT_MATERIAL_CARD) == DEFAULT_DT_FRACTION
     assert card_fill_packing(files["card"]) == card_fill_packing(DEFAULT_MATERIAL_CARD) == "lattice"
+    assert card_force_velocity(files["card"]) == cfg.simulator.force_velocity == "predicted"
     assert len(written["out_of_measured_range"]) == 2
     rounds = written["tables"]["verification_rounds"]  # one round: the first verification passed
     assert len(out.refinement.rounds) == 1 and rounds["columns"][0] == "round" and len(rounds["rows"]) == 1
@@ -377,3 +378,18 @@ def test_a_random_fill_is_its_own_rig_and_its_card_says_so(tmp_path):
     assert card_fill_packing(card) == "random"
     with pytest.raises(ValueError, match="fill_packing must be one of"):
         load_calibration_config("seed", overrides={"geometry": {"fill_packing": "poured"}})
+
+
+def test_the_force_velocity_is_its_own_rig_and_its_card_says_so(tmp_path):
+    predicted = load_calibration_config("seed").simulator
+    half = load_calibration_config("seed", overrides={"calibration": {"force_velocity": "half-step"}}).simulator
+    assert half.contact_model().force_velocity == "half-step" and half.settings()["force_velocity"] == "half-step"
+    # stores written before the field existed stay valid: the default is left out of the fingerprint
+    assert "force_velocity" not in predicted.settings() and predicted.contact_model().force_velocity == "predicted"
+    assert half.fingerprint() != predicted.fingerprint()
+    card = tmp_path / "card.toml"
+    card.write_text(Path(DEFAULT_MATERIAL_CARD).read_text() + '\n[calibration]\nforce_velocity = "half-step"\n')
+    assert card_force_velocity(card) == "half-step"
+    assert card_force_velocity(DEFAULT_MATERIAL_CARD) == "predicted"
+    with pytest.raises(ValueError, match="force velocity 'implicit' unknown"):
+        load_calibration_config("seed", overrides={"calibration": {"force_velocity": "implicit"}})

@@ -108,6 +108,18 @@ def test_the_fill_dropdown_reaches_the_rig(lab):
         lab.pile_packing.value = "lattice"
 
 
+def test_the_force_velocity_dropdown_reaches_the_pile_and_the_dem_calibration(lab):
+    from app.gui.calibration import dem_piles
+    assert lab.contacts.contact_model().force_velocity == "predicted"
+    lab.c_force_velocity.value = "half-step"
+    try:
+        assert lab.contacts.contact_model().force_velocity == "half-step"
+        assert dem_piles(lab.contacts).simulator.contact_model().force_velocity == "half-step"
+    finally:
+        lab.c_force_velocity.value = "predicted"
+    assert lab.contacts.force_velocity == "predicted"
+
+
 def test_recording_upload_replays(lab):
     assert lab.recording is not None
     data = lab.recording.to_bytes()

@@ -5,9 +5,8 @@ from __future__ import annotations
 import json
 import time
 
-from app.commands.pile import add_material_arguments, materials_from_args, seed_radius_m
+from app.commands.pile import add_material_arguments, contact_model_from_args, materials_from_args, seed_radius_m
 from dem.bench import bench_clumps, bench_pile
-from dem.contact import ContactModel
 from dem.rigs.lifting_cylinder import LiftingCylinderTest
 from dem.simulation import set_threads
 
@@ -54,7 +53,7 @@ def run(args) -> int:
                              + (["--browser"] if args.browser else []) + (["--json"] if args.json else [])
                              + ([] if args.threads is None else ["--threads", str(args.threads)]))
     materials = materials_from_args(args)
-    model = ContactModel(rolling=args.rolling)
+    model = contact_model_from_args(args)
     radius = seed_radius_m(args.material)
     if args.what == "pile" and args.shape != "sphere":
         from shapes import cluster_template, stalk_template
@@ -93,8 +92,9 @@ def _bench_diagnose(args) -> int:
         raise ValueError("--cases must be at least 1")
     Path(args.store).parent.mkdir(parents=True, exist_ok=True)
     executor = ProcessExecutor(args.workers) if args.workers > 1 else None
+    extra = {} if args.force_velocity is None else {"force_velocity": args.force_velocity}  # else the battery's
     lab = GapLab(size=args.size, tests=tuple(args.tests.split(",")) if args.tests else None, store=args.store,
-                 executor=executor, progress=lambda m: print(m, file=sys.stderr))
+                 executor=executor, progress=lambda m: print(m, file=sys.stderr), **extra)
     out = blind_benchmark(lab, args.cases, seed=args.seed, executor=executor,
                           progress=lambda m: print(m, file=sys.stderr))
     if args.json:

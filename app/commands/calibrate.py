@@ -501,6 +501,7 @@ def card_for(outcome: CalibrationOutcome) -> dict:
         "target_deg": float(c.target_deg), "target_source": c.target_source, "response": c.options["response"],
         "n_particles": int(sim.n_particles), "rolling": sim.rolling, "geometry": sim.settings()["geometry"],
         "dt_fraction": float(sim.dt_fraction),  # the values hold at this timestep (EDEM's rolling torque creeps)
+        "force_velocity": sim.force_velocity,   # ... and with this integrator
         "values": dict(outcome.values), "roles": dict(outcome.roles),
         "calibrated_pairs": sorted(set(c.factors["pair"])),
         "predicted_deg": float(vs["predicted"]), "optimum_rule": outcome.optimum.rule,
@@ -851,6 +852,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("--geometry", action="append", default=[], metavar="FIELD=VALUE",
                         help="rig geometry in SI, e.g. cylinder_inner_diameter_m=0.02 (LiftingCylinderGeometry fields)")
     parser.add_argument("--rolling", help="rolling-resistance model (edem, relative, epsd, off)")
+    parser.add_argument("--force-velocity", help="the velocity the damping and rolling terms see: predicted "
+                                                 "(default) or half-step (dem/contact.py)")
     parser.add_argument("--alpha", type=float, help="significance level (default 0.05)")
     parser.add_argument("--pb-runs", type=int, help="Plackett–Burman runs (default: smallest leaving 4 error df)")
     parser.add_argument("--rule", choices=["nearest_centre", "desirability"], help="how the optimum is picked")
@@ -876,7 +879,7 @@ def overrides_from_args(args) -> dict:
     cal: dict = {}
     for key in ("replicates", "verification_replicates", "n_steps", "max_steps", "extend_by", "max_moving", "alpha",
                 "pb_runs", "rule", "seed", "rolling", "second_leg", "verification_tolerance", "refine_rounds",
-                "dt_fraction"):
+                "dt_fraction", "force_velocity"):
         value = getattr(args, key, None)
         if value is not None:
             cal[key] = value

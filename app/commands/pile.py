@@ -4,7 +4,7 @@ from __future__ import annotations
 import json
 
 from app.io import write_snapshot
-from dem.contact import ROLLING_MODELS, ContactModel
+from dem.contact import FORCE_VELOCITIES, ROLLING_MODELS, ContactModel
 from dem.materials import DEFAULT_MATERIAL_CARD, load_card_table, load_material_card
 from dem.rigs.lifting_cylinder import DEFAULT_DT_FRACTION, FILL_PACKINGS, LiftingCylinderGeometry, LiftingCylinderTest
 from dem.simulation import set_threads
@@ -19,6 +19,9 @@ def add_material_arguments(parser) -> None:
     parser.add_argument("--set", dest="assignments", action="append", default=[], metavar="PAIR.PARAM=VALUE",
                         help="override a pair parameter, e.g. seed-steel.rolling_friction=0.09 (repeatable)")
     parser.add_argument("--rolling", choices=list(ROLLING_MODELS), default="edem", help="rolling-resistance model")
+    parser.add_argument("--force-velocity", choices=list(FORCE_VELOCITIES), default=None,
+                        help="the velocity the damping and rolling terms see (dem/contact.py); default: the card's "
+                             "[calibration] force_velocity, else 'predicted'")
 
 
 def materials_from_args(args):
@@ -79,6 +82,17 @@ def card_dt_fraction(card_path) -> float:
     return float(load_card_table(card_path).get("calibration", {}).get("dt_fraction", DEFAULT_DT_FRACTION))
 
 
+def card_force_velocity(card_path) -> str:
+    """The force velocity a card written by `reposelab calibrate` was calibrated with; the
+    engine's default for other cards (its values hold with that integrator, as with the step)."""
+    return str(load_card_table(card_path).get("calibration", {}).get("force_velocity", ContactModel().force_velocity))
+
+
+def contact_model_from_args(args) -> ContactModel:
+    force_velocity = card_force_velocity(args.material) if args.force_velocity is None else args.force_velocity
+    return ContactModel(rolling=args.rolling, force_velocity=force_velocity)
+
+
 def card_fill_packing(card_path) -> str:
     """The fill a card written by `reposelab calibrate` was calibrated with (its [calibration]
     geometry); the rig's default for other cards. The fill moves the angle (README, "The fill")."""
@@ -89,7 +103,7 @@ def card_fill_packing(card_path) -> str:
 def run(args) -> int:
     set_threads(args.threads)
     materials = materials_from_args(args)
-    test = LiftingCylinderTest(materials, ContactModel(rolling=args.rolling), n_particles=args.n, seed=args.seed,
+    test = LiftingCylinderTest(materials, contact_model_from_args(args), n_particles=args.n, seed=args.seed,
                                component=args.component, radius_m=seed_radius_m(args.material),
                                radius_sd_m=args.radius_sd_mm * 1e-3, geometry=geometry_from_args(args),
                                dt_fraction=card_dt_fraction(args.material) if args.dt_fraction is None

@@ -255,7 +255,7 @@ def dem_piles(contacts, n_particles: int = CLASSROOM_SEEDS, snapshot_dir: str | 
         "calibration": {"n_particles": int(n_particles), "material_card": str(Path(contacts.card_path).resolve()),
                         "contact_set": contacts.contact_set, "dt_fraction": CLASSROOM_DT_FRACTION},
         "geometry": CLASSROOM_GEOMETRY})
-    return DemPiles(replace(cfg.simulator, rolling=contacts.rolling, threads=1,
+    return DemPiles(replace(cfg.simulator, rolling=contacts.rolling, force_velocity=contacts.force_velocity, threads=1,
                             snapshot_dir=None if snapshot_dir is None else str(snapshot_dir)))
 
 

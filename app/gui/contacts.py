@@ -15,7 +15,7 @@ from typing import Callable
 import numpy as np
 
 from app.gui import cardfile
-from dem.contact import ROLLING_MODELS, ContactModel, build_pair_table
+from dem.contact import FORCE_VELOCITIES, ROLLING_MODELS, ContactModel, build_pair_table
 from dem.materials import DEFAULT_MATERIAL_CARD, PAIR_PARAMETERS, MaterialSet, load_card_table, load_material_card, pair_key
 
 PRESETS = ("paper calibrated set", "measured midpoints")
@@ -51,10 +51,12 @@ class ContactsModel:
     """The material set the lab uses now, the card it came from and the rolling model."""
 
     def __init__(self, card_path: str | Path = DEFAULT_MATERIAL_CARD, contact_set: str = "calibrated",
-                 rolling: str = "edem"):
+                 rolling: str = "edem", force_velocity: str = "predicted"):
         self.listeners: list[Callable[["ContactsModel"], None]] = []
         self._load(Path(card_path), contact_set)
+        self.force_velocity = force_velocity
         self.set_rolling(rolling)
+        self.set_force_velocity(force_velocity)
 
     # ---- loading -------------------------------------------------------------------------
     def _load(self, path: Path, contact_set: str) -> None:
@@ -137,7 +139,7 @@ class ContactsModel:
         return out
 
     def contact_model(self) -> ContactModel:
-        return ContactModel(rolling=self.rolling)
+        return ContactModel(rolling=self.rolling, force_velocity=self.force_velocity)
 
     def pair_table(self) -> np.ndarray:
         return build_pair_table(self.materials, self.contact_model())
@@ -165,6 +167,12 @@ class ContactsModel:
         self.rolling = rolling
         self._changed()
 
+    def set_force_velocity(self, force_velocity: str) -> None:
+        if force_velocity not in FORCE_VELOCITIES:
+            raise ValueError(f"force velocity {force_velocity!r} unknown; choose one of {list(FORCE_VELOCITIES)}")
+        self.force_velocity = force_velocity
+        self._changed()
+
     def apply_preset(self, preset: str) -> None:
         if preset == PRESETS[0]:
             new = MaterialSet(list(self.materials.materials), dict(self._calibrated.pairs), self.materials.source)
@@ -190,7 +198,7 @@ class ContactsModel:
         pairs = {pair_key(a, b): {p: getattr(v, p) for p in PAIR_PARAMETERS}
                  for (a, b), v in self.materials.pairs.items()}
         card = cardfile.card_with_pairs(self.card, pairs, "calibrated",
-                                        note=f"set in the reposelab GUI (rolling model {self.rolling!r})")
+                                        note=f"set in the reposelab GUI (rolling model {self.rolling!r}, force velocity {self.force_velocity!r})")
         return cardfile.dumps(card, header=cardfile.saved_header(str(self.card_path)))
 
     def save_card(self, path: str | Path) -> Path:

@@ -38,7 +38,7 @@ from app.gui.particles import COMPONENTS, MAX_MESH_BYTES, ParticlesModel
 from app.gui.pile_view import BodyBatch, PileScene
 from app.gui.tables import markdown_table, pareto_html
 from app.gui.teaching import explanations
-from dem.contact import ROLLING_MODELS
+from dem.contact import FORCE_VELOCITIES, ROLLING_MODELS
 from dem.materials import DEFAULT_MATERIAL_CARD, PAIR_PARAMETERS
 from dem.rigs.calibration import read_snapshot
 from shapes import CLUSTER_KINDS
@@ -316,6 +316,11 @@ class ReposeLab:
         self.c_rolling = g.add_dropdown("Rolling model", tuple(ROLLING_MODELS), initial_value=c.rolling,
                                         hint="edem: EDEM's standard (the paper's); relative: Ai type A; epsd: Ai type C")
         self.c_rolling.on_update(self._guard("set the rolling model", self._on_rolling))
+        self.c_force_velocity = g.add_dropdown(
+            "Force velocity", tuple(FORCE_VELOCITIES), initial_value=c.force_velocity,
+            hint="the velocity damping and rolling see: predicted (default) or half-step (stable to a wider "
+                 "step under strong damping; README 'The velocity the damping sees')")
+        self.c_force_velocity.on_update(self._guard("set the force velocity", self._on_force_velocity))
         self.c_preset = g.add_dropdown("Preset", PRESETS, initial_value=PRESETS[0])
         self.c_apply = g.add_button("Apply preset")
         self.c_apply.on_click(self._guard("apply the preset", lambda e: (c.apply_preset(self.c_preset.value),
@@ -387,6 +392,8 @@ class ReposeLab:
                 self._update_pair_note(a, b)
             if self.c_rolling.value != self.contacts.rolling:
                 self.c_rolling.value = self.contacts.rolling
+            if self.c_force_velocity.value != self.contacts.force_velocity:
+                self.c_force_velocity.value = self.contacts.force_velocity
         finally:
             self._syncing = False
         self.c_summary.content = (f"Card: `{Path(self.contacts.card_path).name}` · measured ranges from the paper's "
@@ -398,6 +405,14 @@ class ReposeLab:
         self.contacts.set_rolling(self.c_rolling.value)
         if self.runner.busy:
             self.notify("Rolling model", f"'{self.c_rolling.value}' applies from the next run (Reset, then Run)",
+                        event.client, kind="info")
+
+    def _on_force_velocity(self, event) -> None:
+        if self._syncing:
+            return
+        self.contacts.set_force_velocity(self.c_force_velocity.value)
+        if self.runner.busy:
+            self.notify("Force velocity", f"'{self.c_force_velocity.value}' applies from the next run (Reset, then Run)",
                         event.client, kind="info")
 
     def _on_card_upload(self, event) -> None:

@@ -233,10 +233,11 @@ def gather_walls_kick(x, v, w, vp, wp, f, t, radius, mass, moment, material, loc
 
 
 @njit(cache=True, parallel=True, nogil=True)
-def kick_drift(x, v, w, f, t, mass, moment, locked, body, x_ref, dt, half_skin, vp, wp):
+def kick_drift(x, v, w, f, t, mass, moment, locked, body, x_ref, dt, half_skin, vp, wp, predict):
     """First half kick and drift of the free spheres (clump spheres follow their bodies; fixed
-    ones stay put at zero velocity), and their velocities predicted to the new positions' time
-    for the force pass; returns how many moved > skin/2 since the list was built."""
+    ones stay put at zero velocity), and the velocities the force pass sees: predicted to the
+    new positions' time (predict = 1) or the half-step ones (predict = 0, dem.contact
+    FORCE_VELOCITIES); returns how many moved > skin/2 since the list was built."""
     n = x.shape[0]
     moved = 0
     lim2 = half_skin * half_skin
@@ -251,9 +252,10 @@ def kick_drift(x, v, w, f, t, mass, moment, locked, body, x_ref, dt, half_skin, 
         v[i, 0] += h * f[i, 0]
         v[i, 1] += h * f[i, 1]
         v[i, 2] += h * f[i, 2]
-        vp[i, 0] = v[i, 0] + h * f[i, 0]
-        vp[i, 1] = v[i, 1] + h * f[i, 1]
-        vp[i, 2] = v[i, 2] + h * f[i, 2]
+        hp = predict * h
+        vp[i, 0] = v[i, 0] + hp * f[i, 0]
+        vp[i, 1] = v[i, 1] + hp * f[i, 1]
+        vp[i, 2] = v[i, 2] + hp * f[i, 2]
         if locked[i]:
             w[i, 0] = w[i, 1] = w[i, 2] = 0.0
             wp[i, 0] = wp[i, 1] = wp[i, 2] = 0.0
@@ -262,9 +264,10 @@ def kick_drift(x, v, w, f, t, mass, moment, locked, body, x_ref, dt, half_skin, 
             w[i, 0] += hr * t[i, 0]
             w[i, 1] += hr * t[i, 1]
             w[i, 2] += hr * t[i, 2]
-            wp[i, 0] = w[i, 0] + hr * t[i, 0]
-            wp[i, 1] = w[i, 1] + hr * t[i, 1]
-            wp[i, 2] = w[i, 2] + hr * t[i, 2]
+            hrp = predict * hr
+            wp[i, 0] = w[i, 0] + hrp * t[i, 0]
+            wp[i, 1] = w[i, 1] + hrp * t[i, 1]
+            wp[i, 2] = w[i, 2] + hrp * t[i, 2]
         x[i, 0] += dt * v[i, 0]
         x[i, 1] += dt * v[i, 1]
         x[i, 2] += dt * v[i, 2]

@@ -192,8 +192,12 @@ FREE_FALL_SD = (0.002, "estimate: release and landing each read to +-1 frame of 
 AOR_SETUPS = (("paper", 0.020, 0.05, 1200, 3000),   # the paper's test (the LIGGGHTS peer run's geometry)
               ("slow", 0.020, 0.01, 1200, 3000),    # the same lifted five times slower
               ("wide", 0.040, 0.05, 2400, 6000))    # a cylinder twice as wide, twice the seeds
-AOR_RUN = {"small": dict(fill_time_s=0.12, rest_max_s=0.20, dt_fraction=0.3),
-           "real": dict(fill_time_s=0.40, rest_max_s=0.50, dt_fraction=0.2)}
+# The bulk tests step at 0.2 T_R with the half-step force velocity (BatterySimulator's default):
+# their central set's bulk density then reads 576 / 584 kg/m^3 (seeds 0 / 1) against 588 / 584 at
+# 0.1, where the predicted velocity at the 0.3 used before read 720 / 732 (README, "The velocity
+# the damping sees"). Cohesive specs step at 0.1 (ModelSpec.dt_fraction).
+BULK_DT_FRACTION = 0.2
+AOR_RUN = {"small": dict(fill_time_s=0.12, rest_max_s=0.20), "real": dict(fill_time_s=0.40, rest_max_s=0.50)}
 # The pile is read as dem.measure reads it, on 8 sides, but with its toe where the surface stands
 # 1.5 diameters above the plate rather than 2: the model's piles are flat (~10 deg, 3-5 diameters
 # high at these sizes), and at 2 diameters a side's toe falls inside the plateau left by the
@@ -212,7 +216,7 @@ def _angle_of_repose(spec, seed, size, component):
         geometry = LiftingCylinderGeometry(cylinder_inner_diameter_m=diameter, lift_speed_m_s=speed, lift_height_m=0.0,
                                            fill_time_s=run["fill_time_s"], rest_max_s=run["rest_max_s"])
         test = LiftingCylinderTest(spec.materials, spec.model, seed=seed, geometry=geometry, pour=pour,
-                                   dt_fraction=spec.dt_fraction(run["dt_fraction"]), air=spec.air,
+                                   dt_fraction=spec.dt_fraction(BULK_DT_FRACTION), air=spec.air,
                                    lift_until_clear=True)
         result = test.run()
         pile = measure_pile_angle(result.positions_m, result.radii_m, bin_m=test.particle_diameter_m, n_sides=8,
@@ -249,7 +253,8 @@ DENSITY_RUN = {"small": dict(n=700, cup_diameter_m=0.014), "real": dict(n=4000, 
 
 
 def _bulk_density(spec, seed, size, component):
-    return {"density_kg_m3": bulk.bulk_density(spec, seed=seed, dt_fraction=spec.dt_fraction(0.3), **DENSITY_RUN[size])}
+    return {"density_kg_m3": bulk.bulk_density(spec, seed=seed, dt_fraction=spec.dt_fraction(BULK_DT_FRACTION),
+                                              **DENSITY_RUN[size])}
 
 
 DENSITY_SD = (4.0, "estimate: a levelled 100 ml cup weighed to 0.01 g, the levelling repeatable to about 0.5 % of "
@@ -265,7 +270,8 @@ def _discharge_name(orifice_d: float) -> str:
 
 
 def _discharge(spec, seed, size, component):
-    rates = bulk.discharge_rates(spec, ORIFICES_D, seed=seed, dt_fraction=spec.dt_fraction(0.3), **DISCHARGE_RUN[size])
+    rates = bulk.discharge_rates(spec, ORIFICES_D, seed=seed, dt_fraction=spec.dt_fraction(BULK_DT_FRACTION),
+                                 **DISCHARGE_RUN[size])
     return {_discharge_name(o): w for o, w in zip(ORIFICES_D, rates)}
 
 
@@ -333,8 +339,8 @@ def _build_tests() -> dict[str, LabTest]:
 TESTS: dict[str, LabTest] = _build_tests()
 # The battery's protocol version: part of every stored run's stage (app/gap.py), so a store
 # filled under an earlier protocol is not mixed with new runs. Bump it when a rig's protocol
-# changes what a run returns.
-PROTOCOL = 1
+# changes what a run returns. 2: half-step force velocity, bulk tests at 0.2 T_R (was 0.3).
+PROTOCOL = 2
 # the paper's calibration evidence: its angle of repose and its single-particle tests
 # (the paper's drop test used one height, which it does not give: the middle one here; the other
 # heights are held out, where a speed-dependent restitution shows)

@@ -120,6 +120,7 @@ class PileSimulator:
     geometry: LiftingCylinderGeometry = field(default_factory=LiftingCylinderGeometry)
     rolling: str = "edem"
     dt_fraction: float = DEFAULT_DT_FRACTION
+    force_velocity: str = "predicted"  # dem.contact.FORCE_VELOCITIES
     radius_sd_m: float = 0.0
     mixture: object | None = None  # shapes.MixtureSpec for clusters, stalks and mixtures
     threads: int | None = 1
@@ -136,6 +137,7 @@ class PileSimulator:
             raise ValueError(f"n_particles must be an integer >= 10, got {self.n_particles!r}")
         if self.rolling not in ROLLING_MODELS:
             raise ValueError(f"rolling model {self.rolling!r} unknown; choose one of {list(ROLLING_MODELS)}")
+        self.contact_model()  # refuses an unknown force velocity
         names = [f.name for f in self.factors]
         if not names:
             raise ValueError("a PileSimulator needs at least one factor")
@@ -177,7 +179,12 @@ class PileSimulator:
             "contact_set": self.contact_set, "fixed": [list(x) for x in self.fixed],
             "geometry": _fingerprinted_geometry(self.geometry), "rolling": self.rolling, "dt_fraction": self.dt_fraction,
             "radius_sd_m": self.radius_sd_m, "mixture": mixture,
-        }
+        } | ({} if self.force_velocity == "predicted" else {"force_velocity": self.force_velocity})
+        # (written only when it is not the default the older stores were made with, so that
+        # their fingerprints still match)
+
+    def contact_model(self) -> ContactModel:
+        return ContactModel(rolling=self.rolling, force_velocity=self.force_velocity)
 
     def fingerprint(self) -> str:
         """A short hash of `settings()` (threads and snapshots do not change a result)."""
@@ -208,7 +215,7 @@ class PileSimulator:
         radius = None
         if self.component == "seed":
             radius = float(load_card_table(self.card_path)["shape"]["seed"]["model_radius_m"]["value"])
-        test = LiftingCylinderTest(materials, ContactModel(rolling=self.rolling), n_particles=int(self.n_particles),
+        test = LiftingCylinderTest(materials, self.contact_model(), n_particles=int(self.n_particles),
                                    seed=int(seed), component="seed", radius_m=radius, radius_sd_m=self.radius_sd_m,
                                    geometry=self.geometry, pour=self._pour(seed),
                                    dt_fraction=self.dt_fraction if dt_fraction is None else dt_fraction)
@@ -693,6 +700,7 @@ def load_calibration_config(component: str, config_path: str | Path | None = Non
         component=component, factors=tuple(targets), n_particles=int(_plain(cal.get("n_particles", 3000))),
         card_path=str(card_path), contact_set=contact_set, fixed=tuple(fixed), geometry=geometry,
         rolling=str(cal.get("rolling", "edem")), dt_fraction=float(_plain(cal.get("dt_fraction", DEFAULT_DT_FRACTION))),
+        force_velocity=str(cal.get("force_velocity", "predicted")),
         radius_sd_m=float(_plain(cal.get("radius_sd_mm", 0.0))) * 1e-3, mixture=mixture,
         threads=int(cal["threads"]) if "threads" in cal else 1)
     if target is None:

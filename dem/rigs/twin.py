@@ -113,10 +113,13 @@ class BatterySimulator:
     contact_set: str = "calibrated"
     rolling: str = "edem"
     threads: int = 1
+    # the half-step velocity: stable under the viscoelastic twins' damping at the battery's steps,
+    # and its bulk responses nearer the converged ones (dem/rigs/battery.py, BULK_DT_FRACTION)
+    force_velocity: str = "half-step"
 
     def spec(self, theta: dict, effects: dict | None = None) -> ModelSpec:
         materials = apply_parameters(load_material_card(self.card, self.contact_set), theta)
-        spec = ModelSpec(materials, ContactModel(rolling=self.rolling))
+        spec = ModelSpec(materials, ContactModel(rolling=self.rolling, force_velocity=self.force_velocity))
         for name, value in (effects or {}).items():
             spec = with_effect(spec, name, value)
         return spec
