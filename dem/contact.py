@@ -64,14 +64,14 @@ rolling    one of ROLLING_MODELS:
 
 force velocity, the velocity every velocity-dependent term sees (damping, the tangential
            spring's increment, the rolling direction, air drag), one of FORCE_VELOCITIES:
-  "predicted"  (default) free spheres' v + dt/2 a: predicted to the positions' time, so the
-             damping is second-order accurate. For a linear contact of frequency w and damping
-             ratio zeta the step is stable for w dt below 1.28 at zeta 0.23, 0.83 at 0.5 and
-             1/(2 zeta) when zeta >> 1 (dem.timestep.damped_step_limit).
+  "predicted"  (default) the half-kicked velocity plus another dt/2 a: at the positions' time, so the
+             damping is second-order accurate. On a linear contact of frequency w and damping
+             ratio zeta the step is stable for w dt < 2 (sqrt(1 + 4 zeta^2) - 2 zeta): the
+             extrapolated velocity acts like twice the damping (dem.timestep.damped_step_limit).
   "half-step" the half-kicked velocity, as LIGGGHTS/LAMMPS's velocity Verlet: first order in
-             the damping, stable for w dt < 2 (sqrt(1 + zeta^2) - zeta): 1.59, 1.24, 1/zeta.
-             The wider limit matters for strongly damped contacts (the viscoelastic term; README
-             "The velocity the damping sees").
+             the damping, stable for w dt < 2 (sqrt(1 + zeta^2) - zeta). The wider limit matters
+             for strongly damped contacts (the viscoelastic term; README "The velocity the
+             damping sees").
            Clump spheres always see their body's half-step velocity.
 
 A fixed sphere (State.locked == 2) and a wall are partners of infinite mass: m* and I_r are

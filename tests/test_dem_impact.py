@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from dem.contact import ContactModel, damping_ratio_from_restitution, effective_moduli
+from dem.contact import FORCE_VELOCITIES, ContactModel, damping_ratio_from_restitution, effective_moduli
 from dem.simulation import Simulation
 from dem.state import spheres
 from dem.walls import Plane
@@ -57,13 +57,14 @@ def _overlap_steps(sim, overlap):
     raise AssertionError("contact never ended")
 
 
+@pytest.mark.parametrize("force_velocity", list(FORCE_VELOCITIES))
 @pytest.mark.parametrize("e", [0.3, 0.45, 0.8])
-def test_sphere_on_plate_restitution_and_duration(longgu31, e):
+def test_sphere_on_plate_restitution_and_duration(longgu31, e, force_velocity):
     mats = _with_e(longgu31, e)
     v0 = 0.5
     st = spheres([[0, 0, R + 1e-6]], R, 1200.0, mats.index("seed"), v=[[0, 0, -v0]])
-    sim = Simulation(st, mats, ContactModel(rolling="off"), walls=[Plane([0, 0, 0], [0, 0, 1])],
-                     gravity=(0, 0, 0), dt_fraction=DT_FRACTION)
+    sim = Simulation(st, mats, ContactModel(rolling="off", force_velocity=force_velocity),
+                     walls=[Plane([0, 0, 0], [0, 0, 1])], gravity=(0, 0, 0), dt_fraction=DT_FRACTION)
     steps = _overlap_steps(sim, lambda s: R - s.state.x[0, 2])
     realized = sim.state.v[0, 2] / v0
     assert realized == pytest.approx(e, rel=0.02)
@@ -73,12 +74,14 @@ def test_sphere_on_plate_restitution_and_duration(longgu31, e):
     assert steps * sim.dt == pytest.approx(t_theory, rel=0.05)
 
 
+@pytest.mark.parametrize("force_velocity", list(FORCE_VELOCITIES))
 @pytest.mark.parametrize("e", [0.3, 0.45, 0.8])
-def test_two_spheres_restitution_and_duration(longgu31, e):
+def test_two_spheres_restitution_and_duration(longgu31, e, force_velocity):
     mats = _with_e(longgu31, e)
     v0 = 0.4  # each sphere; approach speed 2 v0
     st = spheres([[0, 0, R + 1e-6], [0, 0, -R - 1e-6]], R, 1200.0, mats.index("seed"), v=[[0, 0, -v0], [0, 0, v0]])
-    sim = Simulation(st, mats, ContactModel(rolling="off"), gravity=(0, 0, 0), dt_fraction=DT_FRACTION)
+    sim = Simulation(st, mats, ContactModel(rolling="off", force_velocity=force_velocity), gravity=(0, 0, 0),
+                     dt_fraction=DT_FRACTION)
     steps = _overlap_steps(sim, lambda s: 2 * R - abs(s.state.x[0, 2] - s.state.x[1, 2]))
     v = by_id(sim.state, sim.state.v)
     realized = (v[0, 2] - v[1, 2]) / (2 * v0)
