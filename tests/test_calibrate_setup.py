@@ -228,7 +228,6 @@ def test_a_path_that_saturates_short_of_the_target_is_followed_by_a_second_leg_o
 
     cfg = load_calibration_config("seed")
     cfg.simulator = SaturatingPile(**{f.name: getattr(cfg.simulator, f.name) for f in fields(cfg.simulator)})
-    law = SaturatingLaw()
     with RunStore(tmp_path / "s.sqlite") as store:
         out = run_calibration(cfg, store, SerialExecutor(), calibration="sat", log=_quiet)
         eff = out.screening.effects.set_index("term")

@@ -1,7 +1,6 @@
 """The lab in a real browser: headless Chromium (Debian's /usr/bin/chromium through Playwright,
 software WebGL) against a server on a free port. Few and small: one server, one page."""
 import io
-import time
 
 import numpy as np
 import pytest

@@ -48,13 +48,14 @@ class PairRow:
 
 
 class ContactsModel:
-    """The material set the lab uses now, the card it came from and the rolling model."""
+    """The material set the lab uses now, the card it came from, the rolling model and the
+    force velocity."""
 
     def __init__(self, card_path: str | Path = DEFAULT_MATERIAL_CARD, contact_set: str = "calibrated",
                  rolling: str = "edem", force_velocity: str = "predicted"):
         self.listeners: list[Callable[["ContactsModel"], None]] = []
         self._load(Path(card_path), contact_set)
-        self.force_velocity = force_velocity
+        self.force_velocity = force_velocity  # set before set_rolling: a change builds the contact model
         self.set_rolling(rolling)
         self.set_force_velocity(force_velocity)
 

@@ -26,7 +26,7 @@ see dem/rigs/specimen.py for their particles):
 | bulk_density    | bulk        | poured bulk density, central region (kg/m^3)         |
 | discharge       | bulk        | mass flow through 6 d and 9 d orifices (g/s)         |
 
-Sizes: "small" keeps the whole seed battery near a minute on one core (the diagnosis runs it
+Sizes: "small" keeps the whole seed battery under two minutes on one core (the diagnosis runs it
 tens of times), "real" uses realistic particle counts. Every run is deterministic in its seed;
 the single-particle tests on steel, the rebound, the collision and the free fall have no random
 input at all (the same for every seed), the layer test draws its layer's orientation, the bulk
