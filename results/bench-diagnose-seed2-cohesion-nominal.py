@@ -1,8 +1,8 @@
 """Cohesion twins of the protocol-2 benchmark's strengths, but with the central parameters: does
-the refit pass the gate when the twin's parameters are the surrogate's centre?"""
+the refit pass the gate when the twin's parameters are the surrogate's centre?
 Usage: python results/bench-diagnose-seed2-cohesion-nominal.py STRENGTH SEED (one DEM battery run; the
 store runs/bench-diagnose-v4.sqlite holds the surrogate). Outputs for 61178.57 2010 and 55685.77 2020
-are in results/bench-diagnose-seed2-cohesion-nominal.txt.
+are in results/bench-diagnose-seed2-cohesion-nominal.txt."""
 import sys
 import pandas as pd
 from app.gap import GapLab
