@@ -8,14 +8,14 @@ from __future__ import annotations
 
 import tempfile
 import tomllib
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Callable
 
 import numpy as np
 
 from app.gui import cardfile
-from dem.contact import FORCE_VELOCITIES, ROLLING_MODELS, ContactModel, build_pair_table
+from dem.contact import ContactModel, build_pair_table
 from dem.materials import DEFAULT_MATERIAL_CARD, PAIR_PARAMETERS, MaterialSet, load_card_table, load_material_card, pair_key
 
 PRESETS = ("paper calibrated set", "measured midpoints")
@@ -52,12 +52,18 @@ class ContactsModel:
     force velocity."""
 
     def __init__(self, card_path: str | Path = DEFAULT_MATERIAL_CARD, contact_set: str = "calibrated",
-                 rolling: str = "edem", force_velocity: str = "predicted"):
+                 rolling: str = ContactModel.rolling, force_velocity: str = ContactModel.force_velocity):
         self.listeners: list[Callable[["ContactsModel"], None]] = []
         self._load(Path(card_path), contact_set)
-        self.force_velocity = force_velocity  # set before set_rolling: a change builds the contact model
-        self.set_rolling(rolling)
-        self.set_force_velocity(force_velocity)
+        self._model = ContactModel(rolling=rolling, force_velocity=force_velocity)  # refuses unknown choices
+
+    @property
+    def rolling(self) -> str:
+        return self._model.rolling
+
+    @property
+    def force_velocity(self) -> str:
+        return self._model.force_velocity
 
     # ---- loading -------------------------------------------------------------------------
     def _load(self, path: Path, contact_set: str) -> None:
@@ -140,7 +146,7 @@ class ContactsModel:
         return out
 
     def contact_model(self) -> ContactModel:
-        return ContactModel(rolling=self.rolling, force_velocity=self.force_velocity)
+        return self._model
 
     def pair_table(self) -> np.ndarray:
         return build_pair_table(self.materials, self.contact_model())
@@ -163,15 +169,11 @@ class ContactsModel:
         self._changed()
 
     def set_rolling(self, rolling: str) -> None:
-        if rolling not in ROLLING_MODELS:
-            raise ValueError(f"rolling model {rolling!r} unknown; choose one of {list(ROLLING_MODELS)}")
-        self.rolling = rolling
+        self._model = replace(self._model, rolling=rolling)  # ContactModel refuses an unknown model
         self._changed()
 
     def set_force_velocity(self, force_velocity: str) -> None:
-        if force_velocity not in FORCE_VELOCITIES:
-            raise ValueError(f"force velocity {force_velocity!r} unknown; choose one of {list(FORCE_VELOCITIES)}")
-        self.force_velocity = force_velocity
+        self._model = replace(self._model, force_velocity=force_velocity)
         self._changed()
 
     def apply_preset(self, preset: str) -> None:

@@ -315,12 +315,14 @@ class ReposeLab:
         c = self.contacts
         self.c_rolling = g.add_dropdown("Rolling model", tuple(ROLLING_MODELS), initial_value=c.rolling,
                                         hint="edem: EDEM's standard (the paper's); relative: Ai type A; epsd: Ai type C")
-        self.c_rolling.on_update(self._guard("set the rolling model", self._on_rolling))
+        self.c_rolling.on_update(self._guard("set the rolling model", lambda e: self._on_contact_choice(
+            e, "Rolling model", self.c_rolling, self.contacts.set_rolling)))
         self.c_force_velocity = g.add_dropdown(
             "Force velocity", tuple(FORCE_VELOCITIES), initial_value=c.force_velocity,
             hint="the velocity damping and rolling see: predicted (default) or half-step (stable to a wider "
                  "step under strong damping; README 'The velocity the damping sees')")
-        self.c_force_velocity.on_update(self._guard("set the force velocity", self._on_force_velocity))
+        self.c_force_velocity.on_update(self._guard("set the force velocity", lambda e: self._on_contact_choice(
+            e, "Force velocity", self.c_force_velocity, self.contacts.set_force_velocity)))
         self.c_preset = g.add_dropdown("Preset", PRESETS, initial_value=PRESETS[0])
         self.c_apply = g.add_button("Apply preset")
         self.c_apply.on_click(self._guard("apply the preset", lambda e: (c.apply_preset(self.c_preset.value),
@@ -399,21 +401,14 @@ class ReposeLab:
         self.c_summary.content = (f"Card: `{Path(self.contacts.card_path).name}` · measured ranges from the paper's "
                                   "Tables 2–5 beside each value (slider marks)")
 
-    def _on_rolling(self, event) -> None:
+    def _on_contact_choice(self, event, title: str, dropdown, apply) -> None:
+        """A Contacts-tab dropdown of the contact model (rolling model, force velocity)."""
         if self._syncing:
             return
-        self.contacts.set_rolling(self.c_rolling.value)
+        apply(dropdown.value)
         if self.runner.busy:
-            self.notify("Rolling model", f"'{self.c_rolling.value}' applies from the next run (Reset, then Run)",
-                        event.client, kind="info")
-
-    def _on_force_velocity(self, event) -> None:
-        if self._syncing:
-            return
-        self.contacts.set_force_velocity(self.c_force_velocity.value)
-        if self.runner.busy:
-            self.notify("Force velocity", f"'{self.c_force_velocity.value}' applies from the next run (Reset, then Run)",
-                        event.client, kind="info")
+            self.notify(title, f"'{dropdown.value}' applies from the next run (Reset, then Run)", event.client,
+                        kind="info")
 
     def _on_card_upload(self, event) -> None:
         f = self.c_upload.value

@@ -33,7 +33,7 @@ from typing import Mapping
 import numpy as np
 import pandas as pd
 
-from dem.contact import ROLLING_MODELS, ContactModel
+from dem.contact import ContactModel
 from dem.materials import (ASSETS_DIR, PAIR_PARAMETERS, MaterialSet, _PAIR_BOUNDS, load_card_table,
                            load_material_card, pair_key)
 from dem.measure import PileAngle, measure_pile_angle
@@ -120,7 +120,7 @@ class PileSimulator:
     geometry: LiftingCylinderGeometry = field(default_factory=LiftingCylinderGeometry)
     rolling: str = "edem"
     dt_fraction: float = DEFAULT_DT_FRACTION
-    force_velocity: str = "predicted"  # dem.contact.FORCE_VELOCITIES
+    force_velocity: str = ContactModel.force_velocity  # dem.contact.FORCE_VELOCITIES
     radius_sd_m: float = 0.0
     mixture: object | None = None  # shapes.MixtureSpec for clusters, stalks and mixtures
     threads: int | None = 1
@@ -135,9 +135,7 @@ class PileSimulator:
             raise ValueError(f"a {self.component} pile needs a `mixture` (shapes.MixtureSpec) saying what is poured")
         if isinstance(self.n_particles, bool) or int(self.n_particles) != self.n_particles or self.n_particles < 10:
             raise ValueError(f"n_particles must be an integer >= 10, got {self.n_particles!r}")
-        if self.rolling not in ROLLING_MODELS:
-            raise ValueError(f"rolling model {self.rolling!r} unknown; choose one of {list(ROLLING_MODELS)}")
-        self.contact_model()  # refuses an unknown force velocity
+        self.contact_model()  # refuses an unknown rolling model or force velocity
         names = [f.name for f in self.factors]
         if not names:
             raise ValueError("a PileSimulator needs at least one factor")
@@ -700,7 +698,7 @@ def load_calibration_config(component: str, config_path: str | Path | None = Non
         component=component, factors=tuple(targets), n_particles=int(_plain(cal.get("n_particles", 3000))),
         card_path=str(card_path), contact_set=contact_set, fixed=tuple(fixed), geometry=geometry,
         rolling=str(cal.get("rolling", "edem")), dt_fraction=float(_plain(cal.get("dt_fraction", DEFAULT_DT_FRACTION))),
-        force_velocity=str(cal.get("force_velocity", "predicted")),
+        force_velocity=str(cal.get("force_velocity", ContactModel.force_velocity)),
         radius_sd_m=float(_plain(cal.get("radius_sd_mm", 0.0))) * 1e-3, mixture=mixture,
         threads=int(cal["threads"]) if "threads" in cal else 1)
     if target is None:
