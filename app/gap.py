@@ -111,7 +111,8 @@ class GapLab:
 
     def surrogate(self) -> Surrogate:
         """Built once from DEM battery runs (centre replicates, one step per parameter, the
-        effects' strengths), every run read from / committed to the run store."""
+        effects' strengths at every centre seed), every run read from / committed to the run
+        store."""
         if self._surrogate is None:
             params, cands = self.parameters(), self.candidates()
             pts = surrogate_points(params, cands, self.seeds)

@@ -11,9 +11,11 @@ of the battery is linear in the parameters and additive in one effect's strength
     y(theta, phi) = y0 + J (theta - theta0) + d_k(phi),
 
 J from one-sided finite differences with common random numbers (the same DEM seed as one of
-the centre's replicates), d_k through the DEM runs at the effect's strengths (exact at them,
-quadratic in between, with a leave-one-out sd of that interpolation). Each response has a
-DEM-noise sd from the centre's replicates.
+the centre's replicates), d_k through the DEM runs at the effect's strengths, each at every
+seed of the centre (exact at them, quadratic in between, with a leave-one-out sd of that
+interpolation). Each response has a DEM-noise sd from the replicates: the centre's for the
+baseline, along the effect's curve its own (pooled over neighbouring strengths), since an
+effect can change the noise itself: a cohesive column stands in one seed and falls in the next.
 The measured ranges of the contact parameters (Tables 2-5) are data too: a pseudo-response
 "measured_range.<parameter>" = theta_j, with the range read as a 95% interval (sd = half width / 2).
 
@@ -27,7 +29,8 @@ The measured ranges of the contact parameters (Tables 2-5) are data too: a pseud
 3. Which: per candidate, the share of the held-out residual along the part of its signature that
    re-tuning the baseline cannot produce (signature with the column space of J projected out);
    then a refit of theta + phi (phi profiled on a grid) on every measured row, scored by the
-   drop in deviance (chi-square + prior) from the baseline refit less ln(n) for the extra
+   drop in deviance (chi-square + prior + the log of each row's variance, which changes with
+   the DEM noise at phi) from the baseline refit less ln(n) for the extra
    parameter (BIC), with a 95% profile interval for the strength. (A leave-one-family-out
    score was tried first: it cannot credit an effect whose signature sits in one test family,
    e.g. air drag in the free-fall time, so it is not used.)
@@ -38,13 +41,15 @@ The measured ranges of the contact parameters (Tables 2-5) are data too: a pseud
    estimated by leave-one-out on the strength grid (EffectCurve); the fit and the score do not.
 4. How far: RMS of held-out z before (baseline calibrated on the calibration tests) and after
    (the effect at its refit strength, the baseline parameters again calibrated on the
-   calibration tests only, held-out rows predicted), and the fraction it shrinks, over all
+   calibration tests only, held-out rows predicted, z with the baseline's DEM noise so that
+   the shrink is the mean's and not a wider spread's), and the fraction it shrinks, over all
    held-out rows and over the gap (held-out rows the baseline misses by >= 2 sd); the DEM
    confirmation at the refit point is app/gap.py's.
 """
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field
 from typing import Callable, Iterable, Mapping, Sequence
 
@@ -141,11 +146,16 @@ class EffectCurve:
     off: float
     strengths: np.ndarray   # (m,) the off value first, then the simulated strengths by distance from it
     delta: np.ndarray       # (m, n_keys): response change from the baseline, 0 at off
+    # (m, n_keys): the DEM replicate sd at each node, row 0 the centre's; None: the centre's
+    # noise all along (a curve simulated at one seed knows no other)
+    noise_sd: np.ndarray | None = None
     loo_error: np.ndarray = field(init=False, repr=False)  # (m, n_keys): row 0 (off) is 0
 
     def __post_init__(self):
         # from delta, so pseudo-responses padded with zeros (Surrogate.with_ranges) get 0 too
         s, d = np.asarray(self.strengths, dtype=float), np.asarray(self.delta, dtype=float)
+        if self.noise_sd is not None and np.shape(self.noise_sd) != d.shape:
+            raise ValueError(f"an effect curve's noise_sd has shape {np.shape(self.noise_sd)}, its delta {d.shape}")
         self.loo_error = np.zeros_like(d)
         if len(s) > 2:
             for k in range(1, len(s)):
@@ -165,6 +175,28 @@ class EffectCurve:
         if hit.size:
             return self.delta[hit[0]]
         return _interpolate(self.strengths, self.delta, phi)
+
+    def dem_sd(self, phi: float) -> np.ndarray | None:
+        """Per response, the DEM replicate sd of the model at strength phi (None without
+        replicates: the caller keeps the centre's).
+
+        Between two neighbouring nodes (the off node, the centre, among them) the larger of
+        their sds: a response that is bistable at either end (a column that stands in one seed
+        and falls in the next) may be bistable anywhere in between, and with a few seeds a
+        node's own sd can come out near 0 by chance where the truth is bistable. At a node the
+        largest of it and its two neighbours; beyond the farthest node its interval's; at the
+        off value the centre's (the model is the baseline there). Never below the centre's: an
+        sd from three seeds is uncertain by a factor of two either way, so only the rise an
+        effect brings is taken from its nodes, and a quieter node is read as the centre's."""
+        if self.noise_sd is None:
+            return None
+        if abs(phi - self.off) <= 1e-12 * max(1.0, abs(self.off)):
+            return np.asarray(self.noise_sd[0], dtype=float)
+        order = np.argsort(self.strengths)
+        xs, sd = np.asarray(self.strengths, dtype=float)[order], np.asarray(self.noise_sd, dtype=float)[order]
+        lo = int(np.clip(np.searchsorted(xs, phi, side="right") - 1, 0, len(xs) - 2))
+        hi = int(np.clip(np.searchsorted(xs, phi, side="left"), 1, len(xs) - 1))
+        return np.maximum(sd[min(lo, hi - 1):max(hi, lo + 1) + 1].max(axis=0), self.noise_sd[0])
 
     def interpolation_sd(self, phi: float) -> np.ndarray:
         """Per response, the sd of the curve's interpolation error at phi: 0 at a simulated
@@ -203,8 +235,8 @@ class Surrogate:
         keys = self.keys + [f"{RANGE_TEST}.{self.parameters[j].name}" for j in ranged]
         rows = np.zeros((len(ranged), len(self.parameters)))
         rows[np.arange(len(ranged)), ranged] = 1.0
-        effects = {n: EffectCurve(c.off, c.strengths, np.hstack([c.delta, np.zeros((len(c.strengths), len(ranged)))]))
-                   for n, c in self.effects.items()}
+        pad = lambda a: None if a is None else np.hstack([a, np.zeros((len(a), len(ranged)))])  # noqa: E731
+        effects = {n: EffectCurve(c.off, c.strengths, pad(c.delta), pad(c.noise_sd)) for n, c in self.effects.items()}
         bounds = None if self.bounds is None else np.vstack([self.bounds, np.tile([-np.inf, np.inf], (len(ranged), 1))])
         return Surrogate(keys, self.parameters, np.r_[self.y0, self.theta0[ranged]], np.vstack([self.J, rows]),
                          np.r_[self.noise_sd, np.zeros(len(ranged))], effects, dict(self.candidates), bounds)
@@ -216,6 +248,14 @@ class Surrogate:
         # a response at a rig's limit stays there (an incline that reached its 90 deg stop), where
         # the linear and quadratic terms would carry it past
         return y if self.bounds is None else np.clip(y, self.bounds[:, 0], self.bounds[:, 1])
+
+    def dem_sd(self, effect: str | None = None, strength: float | None = None) -> np.ndarray:
+        """Per response, the DEM replicate sd of the model with `effect` at `strength` (the
+        centre's without an effect, or where the curve has no replicates)."""
+        if effect is None:
+            return self.noise_sd
+        sd = self.effects[effect].dem_sd(strength)
+        return self.noise_sd if sd is None else sd
 
     def interpolation_sd(self, effect: str, strength: float) -> np.ndarray:
         """Per response, the sd of the effect curve's interpolation error at `strength`
@@ -230,8 +270,10 @@ class Surrogate:
         for j, p in enumerate(self.parameters):
             out[f"d/d {p.name}"] = self.J[:, j]
         for name, c in self.effects.items():
-            for s, d in zip(c.strengths[1:], c.delta[1:]):
+            for k, (s, d) in enumerate(zip(c.strengths[1:], c.delta[1:]), start=1):
                 out[f"{name}={s:g}"] = d
+                if c.noise_sd is not None:
+                    out[f"{name}={s:g} dem_sd"] = c.noise_sd[k]
         return out
 
 
@@ -279,7 +321,9 @@ def evaluate(points: Sequence[dict], simulate: Callable[[dict], dict], store: Ru
 
 def surrogate_points(parameters: Sequence[Parameter], candidates: Sequence[Candidate],
                      seeds: Sequence[int] = (0, 1)) -> list[dict]:
-    """Centre at every seed, each parameter stepped and each candidate strength at seeds[0]."""
+    """Centre at every seed, each parameter stepped at seeds[0], each candidate strength at every
+    seed: an effect can change the DEM noise itself (a cohesive column stands or falls), so its
+    curve carries its own replicate sd (EffectCurve.noise_sd)."""
     if not seeds:
         raise ValueError("give at least one seed for the centre")
     centre = {p.name: p.nominal for p in parameters}
@@ -288,7 +332,7 @@ def surrogate_points(parameters: Sequence[Parameter], candidates: Sequence[Candi
         pts.append(point({**centre, p.name: p.nominal + p.step}, seeds[0]))
     for c in candidates:
         for s in c.strengths:
-            pts.append(point(centre, seeds[0], c.name, s))
+            pts.extend(point(centre, seed, c.name, s) for seed in seeds)
     return pts
 
 
@@ -310,16 +354,30 @@ def build_surrogate(keys: Sequence[str], parameters: Sequence[Parameter], candid
     if not np.all(np.isfinite(centre)):
         bad = [keys[i] for i in np.flatnonzero(~np.all(np.isfinite(centre), axis=0))]
         raise ValueError(f"the baseline battery gave non-finite responses {bad}: check those rigs")
-    base = centre[0]
+    base = centre[0]  # the parameter steps share seeds[0]'s random numbers
     y0 = centre.mean(axis=0)
     noise = centre.std(axis=0, ddof=1) if n_seeds > 1 else np.zeros(len(keys))
     J = np.column_stack([(vec(next(it)) - base) / p.step for p in parameters]) if parameters else np.zeros((len(keys), 0))
     effects = {}
     for c in candidates:
-        d = [vec(next(it)) - base for _ in c.strengths]
+        # (strength, seed, key); each seed's run minus the centre at the same seed (common
+        # random numbers), averaged over the seeds. A rig that could not read a response in
+        # one seed (not finite: an incline whose fine tilt missed the onset) leaves that seed
+        # out there; with fewer than two readings the node's sd is the centre's.
+        runs = np.array([[vec(next(it)) for _ in seeds] for _ in c.strengths])
+        read = np.isfinite(runs).sum(axis=1)
+        if (read == 0).any():
+            k, i = np.argwhere(read == 0)[0]
+            raise ValueError(f"the battery could not read {keys[i]} with {c.name} at {c.strengths[k]:g} in any seed: "
+                             "check that rig, or simulate the effect at another strength")
+        with warnings.catch_warnings():  # the nodes with one reading get the centre's sd below
+            warnings.simplefilter("ignore", RuntimeWarning)
+            d = np.nanmean(runs - centre[None], axis=1)
+            sd = np.where(read >= 2, np.nanstd(runs, axis=1, ddof=1), noise[None]) if n_seeds > 1 else None
         order = np.argsort(np.abs(np.array(c.strengths) - c.off))
         effects[c.name] = EffectCurve(c.off, np.r_[c.off, np.array(c.strengths)[order]],
-                                      np.vstack([np.zeros(len(keys)), np.array(d)[order]]))
+                                      np.vstack([np.zeros(len(keys)), d[order]]),
+                                      None if sd is None else np.vstack([noise, sd[order]]))
     lim = None if bounds is None else np.array([bounds.get(k, (-np.inf, np.inf)) for k in keys], dtype=float)
     return Surrogate(keys, list(parameters), y0, J, noise, effects, {c.name: c for c in candidates}, lim)
 
@@ -394,7 +452,8 @@ class Problem:
         self.measured = measured
         self.rows = np.array([index[k] for k in measured["key"]])
         self.y = measured["value"].to_numpy(float)
-        self.var = measured["sd"].to_numpy(float) ** 2 + sur.noise_sd[self.rows] ** 2
+        self.measured_var = measured["sd"].to_numpy(float) ** 2
+        self.var = self.variance()
         self.family = measured["test"].astype(str).to_numpy()
         cal = set(calibration_tests)  # test names, or single responses as "test.response"
         keys = measured["key"].to_numpy()
@@ -407,6 +466,11 @@ class Problem:
         self.held_families = sorted(set(self.family[~self.is_cal]))
         self.prior_sd = np.array([p.prior_sd for p in sur.parameters])
 
+    def variance(self, effect: str | None = None, strength: float | None = None) -> np.ndarray:
+        """Per measured row, the measurement's variance plus the model's DEM replicate variance
+        with the effect at that strength (the centre's without one)."""
+        return self.measured_var + self.sur.dem_sd(effect, strength)[self.rows] ** 2
+
     # the model at the measured rows
     def _design(self, effect, strength):
         J = self.sur.J[self.rows]
@@ -418,7 +482,7 @@ class Problem:
     def fit(self, mask: np.ndarray, effect: str | None = None, strength: float | None = None) -> Fit:
         """theta by weighted least squares on the rows in `mask`, with the weak prior."""
         J, offset = self._design(effect, strength)
-        w = 1.0 / np.sqrt(self.var[mask])
+        w = 1.0 / np.sqrt(self.variance(effect, strength)[mask])
         A = np.vstack([J[mask] * w[:, None], np.diag(1.0 / self.prior_sd)])
         b = np.r_[(self.y[mask] - offset[mask]) * w, np.zeros(len(self.prior_sd))]
         cov = np.linalg.pinv(A.T @ A)
@@ -428,25 +492,35 @@ class Problem:
         return Fit(self.sur.theta0 + dtheta, cov, float(r @ r), float(mask.sum() - hat), effect, strength)
 
     def fit_effect(self, mask: np.ndarray, effect: str) -> tuple[Fit, np.ndarray, np.ndarray]:
-        """Profile the effect's strength on its grid: the best fit and the profile (grid, chi2)."""
+        """Profile the effect's strength on its grid: the best fit and the profile (grid,
+        deviance of each grid point's fit)."""
         grid = self.sur.candidates[effect].grid()
         fits = [self.fit(mask, effect, float(s)) for s in grid]
-        chi = np.array([f.chi2 + float(((f.theta - self.sur.theta0) / self.prior_sd) @ ((f.theta - self.sur.theta0) / self.prior_sd))
-                        for f in fits])
-        return fits[int(np.argmin(chi))], grid, chi
+        dev = np.array([self.deviance(f, mask) for f in fits])
+        return fits[int(np.argmin(dev))], grid, dev
+
+    def deviance(self, fit: Fit, mask: np.ndarray) -> float:
+        """-2 log posterior of the rows in `mask` at a fit, up to one constant for every fit:
+        chi-square, the weak prior, and the log of each row's variance. The variance depends on
+        the effect and its strength (a standing-or-falling column is noisier than a heap), so
+        without that term a strength where the model is noisy would win by its noise alone."""
+        d = (fit.theta - self.sur.theta0) / self.prior_sd
+        return float(fit.chi2 + d @ d + np.sum(np.log(self.variance(fit.effect, fit.strength)[mask])))
 
     def chi2(self, fit: Fit, mask: np.ndarray, extra_var: np.ndarray | float = 0.0) -> float:
         """Chi-square of the rows in `mask` at a fit's point, with `extra_var` added to each
         row's variance (0: the fit's own chi2)."""
         J, offset = self._design(fit.effect, fit.strength)
         r = self.y[mask] - offset[mask] - J[mask] @ (fit.theta - self.sur.theta0)
-        return float(np.sum(r**2 / (self.var[mask] + extra_var)))
+        return float(np.sum(r**2 / (self.variance(fit.effect, fit.strength)[mask] + extra_var)))
 
-    def predict(self, fit: Fit, mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Mean and variance (parameter + measurement + surrogate noise) at the rows in `mask`."""
+    def predict(self, fit: Fit, mask: np.ndarray, baseline_noise: bool = False) -> tuple[np.ndarray, np.ndarray]:
+        """Mean and variance (parameter + measurement + DEM noise) at the rows in `mask`; the DEM
+        noise is the fit's effect's at its strength, or the baseline's with `baseline_noise`."""
         J, offset = self._design(fit.effect, fit.strength)
         mean = offset[mask] + J[mask] @ (fit.theta - self.sur.theta0)
-        var = np.einsum("ij,jk,ik->i", J[mask], fit.cov, J[mask]) + self.var[mask]
+        noise = self.var if baseline_noise else self.variance(fit.effect, fit.strength)
+        var = np.einsum("ij,jk,ik->i", J[mask], fit.cov, J[mask]) + noise[mask]
         return mean, var
 
     def family_mask(self, family: str) -> np.ndarray:
@@ -500,12 +574,6 @@ def _gate(prob: Problem, fit_cal: Fit, alpha: float) -> dict:
     return {"alpha": alpha, "held_out_chi2": chi_held, "held_out_dof": int(held.sum()), "held_out_p": p_held,
             "calibration_chi2": fit_cal.chi2, "calibration_dof": float(fit_cal.dof), "calibration_p": p_cal,
             "gap_detected": bool(min(p_held, p_cal) < alpha / 2)}
-
-
-def _deviance(prob: Problem, fit: Fit) -> float:
-    """chi-square of the data plus the weak prior at a fit (-2 log posterior up to a constant)."""
-    d = (fit.theta - prob.sur.theta0) / prob.prior_sd
-    return float(fit.chi2 + d @ d)
 
 
 def _signature_share(prob: Problem, effect: str, residual: np.ndarray) -> float:
@@ -572,11 +640,11 @@ def diagnose(surrogate: Surrogate, measured: pd.DataFrame, calibration_tests: It
     # 3: candidates, each refit (theta + its strength) on every measured row
     held = ~prob.is_cal
     resid_w = (prob.y - mean) / np.sqrt(prob.var)
-    dev0 = _deviance(prob, prob.fit(everything))
+    dev0 = prob.deviance(prob.fit(everything), everything)
     penalty = math.log(n)
     rows, fits, z_after = [], {}, {}
     for name in names:
-        fit_k, grid, chi = prob.fit_effect(everything, name)
+        fit_k, grid, dev = prob.fit_effect(everything, name)
         fits[name] = fit_k
         refit_dof = fit_k.dof - 1.0  # the strength is one more fitted number (a switch is one choice)
         # the gate, not the fit or the score, also counts the surrogate's interpolation error
@@ -584,14 +652,15 @@ def diagnose(surrogate: Surrogate, measured: pd.DataFrame, calibration_tests: It
         # curves are known worst
         sd_int = prob.sur.interpolation_sd(name, fit_k.strength)[prob.rows]
         gate_chi2 = prob.chi2(fit_k, everything, sd_int**2)
-        inside = grid[chi <= chi.min() + PROFILE_CHI2]
+        inside = grid[dev <= dev.min() + PROFILE_CHI2]
         # strength fixed at the refit, theta calibrated on the calibration tests only: the
         # held-out rows are then predicted, not fitted, by the baseline parameters
+        # (z with the baseline's DEM noise: the shrink is the mean's, not a wider spread's)
         fit_fixed = prob.fit(prob.is_cal, name, fit_k.strength)
-        m_k, v_k = prob.predict(fit_fixed, everything)
+        m_k, v_k = prob.predict(fit_fixed, everything, baseline_noise=True)
         z_k = (prob.y - m_k) / np.sqrt(v_k)
         z_after[name] = z_k
-        rows.append({"effect": name, "score": dev0 - (float(chi.min()) + penalty), "strength": float(fit_k.strength),
+        rows.append({"effect": name, "score": dev0 - (float(dev.min()) + penalty), "strength": float(fit_k.strength),
                      "strength_low": float(inside.min()), "strength_high": float(inside.max()),
                      # at the far end of the grid the answer is an extrapolation: simulate stronger
                      "at_grid_edge": bool(len(grid) > 2 and fit_k.strength == grid[-1]),

@@ -7,6 +7,8 @@ probability about 0.01, so 2 or more false positives in 20 null cases has probab
 (binomial); identification counts are asserted where the effect moves some held-out response
 by >= 4 measurement sd, the issue's regime.
 """
+import dataclasses
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -261,3 +263,89 @@ def test_twins_are_drawn_inside_the_simulated_strengths():
         lo, hi = TWIN_RANGES[name]
         span = sorted([EFFECTS[name].off, *strengths])
         assert lo < hi and span[0] <= lo and hi <= span[-1] and EFFECTS[name].off not in (lo, hi), name
+
+
+# --------------------------------------------------------------------------------------------
+# the DEM noise along an effect's curve (a cohesive column stands in one seed, falls in the next)
+# --------------------------------------------------------------------------------------------
+def test_an_effect_curve_carries_its_own_dem_noise():
+    # nodes 0 (off: the centre's sd 1), 1, 2, 3 with sds 2, 0.5, 3. Between two nodes the larger
+    # of theirs, at a node the largest of it and its neighbours, beyond the last its interval's,
+    # at off the centre's
+    c = EffectCurve(0.0, np.array([0.0, 1.0, 2.0, 3.0]), np.zeros((4, 1)), np.array([[1.0], [2.0], [0.5], [3.0]]))
+    assert [float(c.dem_sd(phi)[0]) for phi in (0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5)] == \
+        [1.0, 2.0, 2.0, 2.0, 3.0, 3.0, 3.0, 3.0]
+    # a node quieter than the centre is read as the centre (three seeds cannot tell 0.2 from 1)
+    quiet = EffectCurve(0.0, np.array([0.0, 1.0, 2.0]), np.zeros((3, 1)), np.array([[1.0], [0.2], [0.3]]))
+    assert [float(quiet.dem_sd(phi)[0]) for phi in (0.5, 1.0, 1.5, 2.5)] == [1.0] * 4
+    assert EffectCurve(0.0, np.array([0.0, 1.0]), np.zeros((2, 1))).dem_sd(0.5) is None
+    with pytest.raises(ValueError, match="noise_sd has shape"):
+        EffectCurve(0.0, np.array([0.0, 1.0]), np.zeros((2, 1)), np.ones((2, 2)))
+    # built from replicates: the centre reads 10, 11, 12 at seeds 0, 1, 2 and the effect 20, 25,
+    # 30, so the node's change is the mean of the seeds' differences, (10 + 14 + 18) / 3 = 14,
+    # and its sd the replicate sd of 20, 25, 30, 5 (exact arithmetic)
+    keys, cands = ["aor.angle"], [Candidate("cohesion", 0.0, (1.0,))]
+    pts = surrogate_points([], cands, seeds=(0, 1, 2))
+    assert [(p["effect"], p["seed"]) for p in pts] == [("", 0), ("", 1), ("", 2)] + [("cohesion", s) for s in (0, 1, 2)]
+    sur = build_surrogate(keys, [], cands, [{"aor.angle": v} for v in (10, 11, 12, 20, 25, 30)], seeds=(0, 1, 2))
+    assert sur.effects["cohesion"].delta[1, 0] == pytest.approx(14.0)
+    assert sur.dem_sd("cohesion", 1.0)[0] == pytest.approx(5.0) and sur.dem_sd()[0] == pytest.approx(1.0)
+    assert sur.dem_sd("cohesion", 0.0)[0] == pytest.approx(1.0)
+    # a seed the rig could not read is left out of its node: the mean of the others, and the
+    # centre's sd where one reading is left
+    gap = build_surrogate(keys, [], cands, [{"aor.angle": v} for v in (10, 11, 12, 20, np.nan, 30)], seeds=(0, 1, 2))
+    assert gap.effects["cohesion"].delta[1, 0] == pytest.approx(14.0)  # (10 + 18) / 2
+    assert gap.dem_sd("cohesion", 1.0)[0] == pytest.approx(np.std([20, 30], ddof=1))
+    one = build_surrogate(keys, [], cands, [{"aor.angle": v} for v in (10, 11, 12, np.nan, 25, np.nan)], seeds=(0, 1, 2))
+    assert one.effects["cohesion"].delta[1, 0] == pytest.approx(14.0) and one.dem_sd("cohesion", 1.0)[0] == pytest.approx(1.0)
+    with pytest.raises(ValueError, match="could not read aor.angle with cohesion at 1 in any seed"):
+        build_surrogate(keys, [], cands, [{"aor.angle": v} for v in (10, 11, 12, np.nan, np.nan, np.nan)], seeds=(0, 1, 2))
+    table = sur.to_frame().set_index("key")  # what `reposelab diagnose --surrogate-csv` writes
+    assert table.loc["aor.angle", "cohesion=1"] == pytest.approx(14.0)
+    assert table.loc["aor.angle", "cohesion=1 dem_sd"] == pytest.approx(5.0)
+    assert table.loc["aor.angle", "dem_sd"] == pytest.approx(1.0)
+
+
+# "column": a smooth signature that pins its strength (2 deg / unit on the incline, 30 kg/m3 /
+# unit on the density, 3 deg / unit on the slow pile), and from strength 1.5 on a 40 deg jump of
+# the angle of repose in every other seed: the pile stands as a column or falls into a heap.
+COLUMN = Candidate("column", 0.0, (1.0, 2.0, 3.0))
+
+
+def truth_column(theta, effect=None, s=0.0, seed=0):
+    y = truth(theta, effect, s, seed)
+    if effect == "column":
+        y["incline.slide"] += 2.0 * s
+        y["density.rho"] += 30.0 * s
+        y["aor.slow"] += 3.0 * s
+        y["aor.angle"] += 40.0 * (s >= 1.5 and seed % 2 == 0)
+    return y
+
+
+def test_a_bistable_response_is_read_with_the_effects_own_noise():
+    cands = CANDS + [COLUMN]
+    pts = surrogate_points(PARAMS, cands, seeds=(0, 1, 2))
+    sur = build_surrogate(KEYS, PARAMS, cands, [truth_column(p["theta"], p["effect"] or None, p["strength"], p["seed"])
+                                                for p in pts], seeds=(0, 1, 2))
+    # seeds 0 and 2 stand at 2 and 3: the node's mean is +26.7 deg and its sd 40 / sqrt(3)
+    i = KEYS.index("aor.angle")
+    assert sur.dem_sd("column", 2.25)[i] == pytest.approx(40 / np.sqrt(3), rel=0.05)  # plus the heap's noise 0.7
+    c = sur.effects["column"]
+    deaf = dataclasses.replace(sur, effects={**sur.effects, "column": EffectCurve(c.off, c.strengths, c.delta)})
+    calls, covered, deaf_calls = [], 0, []
+    for s in range(10):  # twin seeds 1000..1009: half the twins' piles stand
+        y = truth_column(TRUE_THETA, "column", 2.25, 1000 + s)
+        rows = [{"test": k.split(".")[0], "component": "seed", "response": k.split(".")[1], "value": v,
+                 "sd": REAL_SD[k]} for k, v in noisy_measurement(y, REAL_SD, np.random.default_rng(s)).items()]
+        m = read_measured(pd.concat([pd.DataFrame(rows), range_rows(PARAMS, "seed")], ignore_index=True))
+        d = diagnose(sur, m, CAL)
+        calls.append(called_label(d))
+        if d.best == "column":
+            r = d.ranking.set_index("effect").loc["column"]
+            covered += r.strength_low <= 2.25 <= r.strength_high
+        deaf_calls.append(called_label(diagnose(deaf, m, CAL)))
+    assert calls.count("column") >= 9, calls
+    assert covered >= 7, covered
+    # read with the centre's noise (0.7 deg) every standing twin's 13 deg miss fails the refit
+    # (a falling twin can hide its miss below strength 1.5, where the quadratic is still low)
+    assert [c for s, c in enumerate(deaf_calls) if (1000 + s) % 2 == 0] == ["unexplained"] * 5, deaf_calls

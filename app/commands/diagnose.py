@@ -28,6 +28,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--workers", type=int, default=1, help="battery runs side by side")
     parser.add_argument("--alpha", type=float, default=0.01, help="significance of the gap gate")
     parser.add_argument("--confirm", action="store_true", help="run the real DEM battery at the refit point")
+    parser.add_argument("--surrogate-csv", default=None, metavar="PATH",
+                        help="also write the surrogate: per response its centre, DEM sd, sensitivities, and each "
+                             "effect's change and DEM sd at each simulated strength")
     parser.add_argument("--json", action="store_true")
 
 
@@ -45,6 +48,9 @@ def run(args) -> int:
     lab = lab_from_args(args, progress=lambda m: print(m, file=sys.stderr))
     measured = lab.paper_measured() if args.measured == "paper" else read_measured(args.measured, args.component)
     result = lab.diagnose(measured)
+    if args.surrogate_csv:
+        Path(args.surrogate_csv).parent.mkdir(parents=True, exist_ok=True)
+        lab.surrogate().to_frame().to_csv(args.surrogate_csv, index=False)
     out = result.to_json()
     if args.confirm:
         out["confirmation"] = lab.confirm(result, measured)
