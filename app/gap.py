@@ -81,6 +81,7 @@ class GapLab:
     card: str = str(DEFAULT_MATERIAL_CARD)
     store: str | Path | None = None
     seeds: tuple[int, ...] = (0, 1, 2)
+    validation: int = 6  # battery runs spread over the parameters' region that check the linear part
     effects: tuple[str, ...] | None = None      # the candidate library (default: all for the component)
     executor: object = None
     progress: Callable[[str], None] | None = None
@@ -111,11 +112,11 @@ class GapLab:
 
     def surrogate(self) -> Surrogate:
         """Built once from DEM battery runs (centre replicates, one step per parameter, the
-        effects' strengths at every centre seed), every run read from / committed to the run
-        store."""
+        effects' strengths at every centre seed, the validation runs), every run read from /
+        committed to the run store."""
         if self._surrogate is None:
             params, cands = self.parameters(), self.candidates()
-            pts = surrogate_points(params, cands, self.seeds)
+            pts = surrogate_points(params, cands, self.seeds, self.validation)
             store = self._store()
             try:
                 results = evaluate(pts, self.sim, store, self.stage, self.executor, self.progress)
@@ -123,7 +124,7 @@ class GapLab:
                 if store is not None:
                     store.close()
             self._surrogate = build_surrogate(self.sim.keys(), params, cands, results, self.seeds,
-                                              bounds=self.sim.bounds())
+                                              bounds=self.sim.bounds(), validation=self.validation)
         return self._surrogate
 
     def with_ranges(self, measured: pd.DataFrame) -> pd.DataFrame:
@@ -356,7 +357,8 @@ def blind_benchmark(lab: GapLab, n_cases: int, seed: int = 0, executor=None, pro
         "out_of_library_sd_definition": "the withheld effect's (or the weaker of two effects') held-out signature, "
                                         "as gap_sd",
         "confusion": {str(r): {str(c): int(conf.loc[r, c]) for c in conf.columns} for r in conf.index},
-        "surrogate_battery_runs": len(surrogate_points(sur.parameters, list(sur.candidates.values()), lab.seeds)),
+        "surrogate_battery_runs": len(surrogate_points(sur.parameters, list(sur.candidates.values()), lab.seeds,
+                                                       lab.validation)),
         "wall_time_surrogate_s": t_sur, "wall_time_twins_s": t_twins,
         "wall_time_total_s": time.perf_counter() - t0,
         "failed_cases": failed,

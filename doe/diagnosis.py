@@ -16,6 +16,9 @@ seed of the centre (exact at them, quadratic in between, with a leave-one-out sd
 interpolation). Each response has a DEM-noise sd from the replicates: the centre's for the
 baseline, along the effect's curve its own (pooled over neighbouring strengths), since an
 effect can change the noise itself: a cohesive column stands in one seed and falls in the next.
+Validation runs at parameter sets spread over the calibration's region give each response a
+discrepancy sd, the linear part's own error there (a silo flow that switches regime inside the
+measured ranges is not linear); it joins every row's variance.
 The measured ranges of the contact parameters (Tables 2-5) are data too: a pseudo-response
 "measured_range.<parameter>" = theta_j, with the range read as a 95% interval (sd = half width / 2).
 
@@ -222,6 +225,13 @@ class Surrogate:
     effects: dict[str, EffectCurve] = field(default_factory=dict)
     candidates: dict[str, Candidate] = field(default_factory=dict)
     bounds: np.ndarray | None = None  # (n_keys, 2): what each rig can read; predictions are clipped to it
+    # (n_keys,) the linear part's own error over the parameters' region, from validation runs
+    # (build_surrogate); 0 without them
+    discrepancy_sd: np.ndarray | None = None
+
+    def __post_init__(self):
+        if self.discrepancy_sd is None:
+            self.discrepancy_sd = np.zeros(len(self.keys))
 
     @property
     def theta0(self) -> np.ndarray:
@@ -239,7 +249,8 @@ class Surrogate:
         effects = {n: EffectCurve(c.off, c.strengths, pad(c.delta), pad(c.noise_sd)) for n, c in self.effects.items()}
         bounds = None if self.bounds is None else np.vstack([self.bounds, np.tile([-np.inf, np.inf], (len(ranged), 1))])
         return Surrogate(keys, self.parameters, np.r_[self.y0, self.theta0[ranged]], np.vstack([self.J, rows]),
-                         np.r_[self.noise_sd, np.zeros(len(ranged))], effects, dict(self.candidates), bounds)
+                         np.r_[self.noise_sd, np.zeros(len(ranged))], effects, dict(self.candidates), bounds,
+                         np.r_[self.discrepancy_sd, np.zeros(len(ranged))])
 
     def predict(self, theta: np.ndarray, effect: str | None = None, strength: float | None = None) -> np.ndarray:
         y = self.y0 + self.J @ (np.asarray(theta, dtype=float) - self.theta0)
@@ -257,6 +268,11 @@ class Surrogate:
         sd = self.effects[effect].dem_sd(strength)
         return self.noise_sd if sd is None else sd
 
+    def model_var(self, effect: str | None = None, strength: float | None = None) -> np.ndarray:
+        """Per response, the model's own variance at a point: its DEM noise (dem_sd) and the
+        linear part's discrepancy."""
+        return self.dem_sd(effect, strength) ** 2 + self.discrepancy_sd ** 2
+
     def interpolation_sd(self, effect: str, strength: float) -> np.ndarray:
         """Per response, the sd of the effect curve's interpolation error at `strength`
         (EffectCurve.interpolation_sd); 0 for a switch, which is read only at its simulated values."""
@@ -266,7 +282,8 @@ class Surrogate:
         return self.effects[effect].interpolation_sd(strength)
 
     def to_frame(self) -> pd.DataFrame:
-        out = pd.DataFrame({"key": self.keys, "centre": self.y0, "dem_sd": self.noise_sd})
+        out = pd.DataFrame({"key": self.keys, "centre": self.y0, "dem_sd": self.noise_sd,
+                            "discrepancy_sd": self.discrepancy_sd})
         for j, p in enumerate(self.parameters):
             out[f"d/d {p.name}"] = self.J[:, j]
         for name, c in self.effects.items():
@@ -319,11 +336,32 @@ def evaluate(points: Sequence[dict], simulate: Callable[[dict], dict], store: Ru
     return results  # type: ignore[return-value]
 
 
+VALIDATION_SEED = 100  # the validation runs' DEM seeds: VALIDATION_SEED + i, apart from the centre's
+
+
+def validation_thetas(parameters: Sequence[Parameter], n: int) -> list[dict[str, float]]:
+    """n parameter sets of a Latin hypercube (fixed random numbers) over each parameter's
+    nominal +- half its measured half width (the 1-sd box of the range read as data), +- its
+    step where it has no range: where the calibration puts the parameters, to check the
+    linear part there."""
+    if n <= 0:
+        return []
+    rng = np.random.default_rng(20261218)
+    cols = []
+    for p in parameters:
+        half = 0.25 * (p.measured_range[1] - p.measured_range[0]) if p.measured_range else abs(p.step)
+        u = (rng.permutation(n) + rng.uniform(size=n)) / n  # one point per stratum
+        cols.append(p.nominal + (2.0 * u - 1.0) * half)
+    return [{p.name: float(c[i]) for p, c in zip(parameters, cols)} for i in range(n)]
+
+
 def surrogate_points(parameters: Sequence[Parameter], candidates: Sequence[Candidate],
-                     seeds: Sequence[int] = (0, 1)) -> list[dict]:
+                     seeds: Sequence[int] = (0, 1), validation: int = 0) -> list[dict]:
     """Centre at every seed, each parameter stepped at seeds[0], each candidate strength at every
     seed: an effect can change the DEM noise itself (a cohesive column stands or falls), so its
-    curve carries its own replicate sd (EffectCurve.noise_sd)."""
+    curve carries its own replicate sd (EffectCurve.noise_sd). Then `validation` runs at
+    parameter sets spread over the calibration's region (validation_thetas), each at its own
+    seed, which measure the linear part's error (Surrogate.discrepancy_sd)."""
     if not seeds:
         raise ValueError("give at least one seed for the centre")
     centre = {p.name: p.nominal for p in parameters}
@@ -333,14 +371,20 @@ def surrogate_points(parameters: Sequence[Parameter], candidates: Sequence[Candi
     for c in candidates:
         for s in c.strengths:
             pts.extend(point(centre, seed, c.name, s) for seed in seeds)
+    pts.extend(point(t, VALIDATION_SEED + i) for i, t in enumerate(validation_thetas(parameters, validation)))
     return pts
 
 
 def build_surrogate(keys: Sequence[str], parameters: Sequence[Parameter], candidates: Sequence[Candidate],
                     results: Sequence[Mapping[str, float]], seeds: Sequence[int] = (0, 1),
-                    bounds: Mapping[str, tuple[float, float]] | None = None) -> Surrogate:
-    """The surrogate from the responses of `surrogate_points(parameters, candidates, seeds)`;
-    `bounds` (by key) are the readable ranges its predictions are clipped to."""
+                    bounds: Mapping[str, tuple[float, float]] | None = None, validation: int = 0) -> Surrogate:
+    """The surrogate from the responses of `surrogate_points(parameters, candidates, seeds,
+    validation)`; `bounds` (by key) are the readable ranges its predictions are clipped to.
+
+    The discrepancy: at each validation run, the response minus the linear prediction; its mean
+    square less the DEM noise that error carries (one run's and the centre mean's, sd^2 (1 + 1/n
+    seeds)), floored at 0. A response that turns sharply inside the region (a silo flow that
+    switches from intermittent to steady) gets a discrepancy a linear model cannot remove."""
     keys = list(keys)
 
     def vec(r):
@@ -379,7 +423,15 @@ def build_surrogate(keys: Sequence[str], parameters: Sequence[Parameter], candid
                                       np.vstack([np.zeros(len(keys)), d[order]]),
                                       None if sd is None else np.vstack([noise, sd[order]]))
     lim = None if bounds is None else np.array([bounds.get(k, (-np.inf, np.inf)) for k in keys], dtype=float)
-    return Surrogate(keys, list(parameters), y0, J, noise, effects, {c.name: c for c in candidates}, lim)
+    sur = Surrogate(keys, list(parameters), y0, J, noise, effects, {c.name: c for c in candidates}, lim)
+    thetas = validation_thetas(parameters, validation)
+    if thetas:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # a response no validation run read: 0
+            err = np.array([vec(next(it)) - sur.predict(np.array([t[p.name] for p in parameters])) for t in thetas])
+            ms = np.nanmean(err**2, axis=0)
+        sur.discrepancy_sd = np.sqrt(np.maximum(np.nan_to_num(ms) - noise**2 * (1.0 + 1.0 / n_seeds), 0.0))
+    return sur
 
 
 # --------------------------------------------------------------------------------------------
@@ -467,9 +519,10 @@ class Problem:
         self.prior_sd = np.array([p.prior_sd for p in sur.parameters])
 
     def variance(self, effect: str | None = None, strength: float | None = None) -> np.ndarray:
-        """Per measured row, the measurement's variance plus the model's DEM replicate variance
-        with the effect at that strength (the centre's without one)."""
-        return self.measured_var + self.sur.dem_sd(effect, strength)[self.rows] ** 2
+        """Per measured row, the measurement's variance plus the model's own (Surrogate.model_var):
+        its DEM replicate variance with the effect at that strength (the centre's without one)
+        and the linear part's discrepancy."""
+        return self.measured_var + self.sur.model_var(effect, strength)[self.rows]
 
     # the model at the measured rows
     def _design(self, effect, strength):
@@ -605,7 +658,7 @@ def _separating_test(prob: Problem, fit_a: Fit, fit_b: Fit, real_sd: Mapping[str
         sd = real_sd.get(k)
         if not sd:
             continue
-        sep = abs(ya[i] - yb[i]) / math.sqrt(sd**2 + sur.noise_sd[i] ** 2)
+        sep = abs(ya[i] - yb[i]) / math.sqrt(sd**2 + sur.model_var()[i])
         if sep > best["separation_sd"]:
             best = {"response": k, "separation_sd": float(sep), "measured": bool(k in set(prob.measured["key"]))}
     return best

@@ -349,3 +349,68 @@ def test_a_bistable_response_is_read_with_the_effects_own_noise():
     # read with the centre's noise (0.7 deg) every standing twin's 13 deg miss fails the refit
     # (a falling twin can hide its miss below strength 1.5, where the quadratic is still low)
     assert [c for s, c in enumerate(deaf_calls) if (1000 + s) % 2 == 0] == ["unexplained"] * 5, deaf_calls
+
+
+# --------------------------------------------------------------------------------------------
+# the linear part's own error, measured by validation runs over the calibration's region
+# --------------------------------------------------------------------------------------------
+def truth_switch(theta, effect=None, s=0.0, seed=0):
+    """The silo flow switches from intermittent to steady as mu_s falls through 0.54: +-3 g/s
+    over +-0.003, just below the centre 0.55 and its step to 0.60, where the switch is flat."""
+    y = truth(theta, effect, s, seed)
+    y["discharge.rate"] -= 3.0 * np.tanh((theta["mu_s"] - 0.54) / 0.003)
+    return y
+
+
+def test_validation_runs_measure_what_the_linear_part_misses():
+    from doe.diagnosis import validation_thetas
+
+    thetas = validation_thetas(PARAMS, 6)
+    assert len(thetas) == 6 and validation_thetas(PARAMS, 6) == thetas  # fixed random numbers
+    mu_r = sorted(t["mu_r"] for t in thetas)  # one per sixth of 0.03 +- 0.015 (Latin hypercube)
+    assert all(0.015 + k * 0.005 <= m <= 0.015 + (k + 1) * 0.005 for k, m in enumerate(mu_r))
+    pts = surrogate_points(PARAMS, CANDS, seeds=(0, 1, 2), validation=6)
+    assert [p["seed"] for p in pts[-6:]] == [100, 101, 102, 103, 104, 105]
+    results = [truth_switch(p["theta"], p["effect"] or None, p["strength"], p["seed"]) for p in pts]
+    sur = build_surrogate(KEYS, PARAMS, CANDS, results, seeds=(0, 1, 2), validation=6)
+    plain = build_surrogate(KEYS, PARAMS, CANDS, results[:-6], seeds=(0, 1, 2))
+    # the switch's own departure from the line through the centre and its step, RMS over the
+    # validation sets: what the discrepancy should read, up to the 0.3 g/s DEM noise the runs
+    # carry (three centre seeds, so 10% covers it at a departure of several g/s)
+    def switch(m):
+        return -3.0 * np.tanh((m - 0.54) / 0.003)
+
+    slope = (switch(0.60) - switch(0.55)) / 0.05
+    departure = [switch(t["mu_s"]) - switch(0.55) - slope * (t["mu_s"] - 0.55) for t in thetas]
+    assert sur.discrepancy_sd[KEYS.index("discharge.rate")] == pytest.approx(np.sqrt(np.mean(np.square(departure))),
+                                                                            rel=0.1)
+    assert sur.discrepancy_sd[KEYS.index("free_fall.time")] == 0.0  # no parameter moves it
+    # atan(mu_s) bends by a few hundredths of a degree over the box: a tenth of its sd bounds it
+    assert 0.0 < sur.discrepancy_sd[KEYS.index("incline.slide")] < 0.1 * REAL_SD["incline.slide"]
+    assert np.all(plain.discrepancy_sd == 0.0)
+    # null twins past the switch (mu_s 0.50-0.53: steady flow, 6 g/s above the line, where the
+    # incline pins mu_s to about 0.01), the other parameters drawn as the blind benchmark draws them
+    flagged = {"plain": 0, "validated": 0}
+    rng = np.random.default_rng(7)
+    for s in range(20):
+        theta = {p.name: p.nominal + rng.uniform(-0.3, 0.3) * 0.5 * (p.measured_range[1] - p.measured_range[0])
+                 for p in PARAMS} | {"mu_s": rng.uniform(0.50, 0.53)}
+        y = noisy_measurement(truth_switch(theta, None, 0.0, 1000 + s), REAL_SD, np.random.default_rng(s))
+        rows = [{"test": k.split(".")[0], "component": "seed", "response": k.split(".")[1], "value": v,
+                 "sd": REAL_SD[k]} for k, v in y.items()]
+        m = read_measured(pd.concat([pd.DataFrame(rows), range_rows(PARAMS, "seed")], ignore_index=True))
+        flagged["plain"] += diagnose(plain, m, CAL).gap_detected
+        flagged["validated"] += diagnose(sur, m, CAL).gap_detected
+    assert flagged["validated"] <= 1, flagged  # as the null test above: < 2% to fail by chance
+    assert flagged["plain"] >= 15, flagged
+    # and the wider variance does not hide an effect: air drag and the speed-dependent
+    # restitution are still named in every one of 10 twins each
+    for effect, strength in (("drag", 0.8), ("visco", 1.5)):
+        calls = []
+        for s in range(10):
+            y = noisy_measurement(truth_switch(TRUE_THETA, effect, strength, 1000 + s), REAL_SD, np.random.default_rng(s))
+            rows = [{"test": k.split(".")[0], "component": "seed", "response": k.split(".")[1], "value": v,
+                     "sd": REAL_SD[k]} for k, v in y.items()]
+            m = read_measured(pd.concat([pd.DataFrame(rows), range_rows(PARAMS, "seed")], ignore_index=True))
+            calls.append(called_label(diagnose(sur, m, CAL)))
+        assert calls == [effect] * 10, calls

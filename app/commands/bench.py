@@ -28,6 +28,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("--tests", default=None, help="diagnose: comma-separated battery tests (default: all)")
     parser.add_argument("--store", default="runs/bench-diagnose.sqlite", help="diagnose: run store")
     parser.add_argument("--workers", type=int, default=1, help="diagnose: battery runs side by side")
+    parser.add_argument("--validation", type=int, default=None,
+                        help="diagnose: validation runs of the linear surrogate (default: GapLab's)")
     parser.add_argument("--n", type=int, default=None, help="number of spheres (default 20000; gui: 2000)")
     parser.add_argument("--steps", type=int, default=None, help="timed steps (pile: 2000; gui: 10000, "
                         "counted from step 2000)")
@@ -93,6 +95,8 @@ def _bench_diagnose(args) -> int:
     Path(args.store).parent.mkdir(parents=True, exist_ok=True)
     executor = ProcessExecutor(args.workers) if args.workers > 1 else None
     extra = {} if args.force_velocity is None else {"force_velocity": args.force_velocity}  # else the battery's
+    if args.validation is not None:
+        extra["validation"] = args.validation
     lab = GapLab(size=args.size, tests=tuple(args.tests.split(",")) if args.tests else None, store=args.store,
                  executor=executor, progress=lambda m: print(m, file=sys.stderr), **extra)
     out = blind_benchmark(lab, args.cases, seed=args.seed, executor=executor,

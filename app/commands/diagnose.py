@@ -27,6 +27,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--store", default="runs/diagnosis.sqlite", help="run store of the battery runs")
     parser.add_argument("--workers", type=int, default=1, help="battery runs side by side")
     parser.add_argument("--alpha", type=float, default=0.01, help="significance of the gap gate")
+    parser.add_argument("--validation", type=int, default=GapLab.validation,
+                        help="battery runs spread over the parameters' region that measure the linear "
+                             "surrogate's own error (0: none)")
     parser.add_argument("--confirm", action="store_true", help="run the real DEM battery at the refit point")
     parser.add_argument("--surrogate-csv", default=None, metavar="PATH",
                         help="also write the surrogate: per response its centre, DEM sd, sensitivities, and each "
@@ -41,7 +44,7 @@ def lab_from_args(args, progress=None) -> GapLab:
                   calibration_tests=tuple(args.calibration_tests.split(",")) if args.calibration_tests else None,
                   store=store, effects=tuple(args.effects.split(",")) if args.effects else None,
                   executor=ProcessExecutor(args.workers) if args.workers > 1 else None, progress=progress,
-                  alpha=args.alpha)
+                  alpha=args.alpha, validation=args.validation)
 
 
 def run(args) -> int:
