@@ -81,7 +81,11 @@ class GapLab:
     card: str = str(DEFAULT_MATERIAL_CARD)
     store: str | Path | None = None
     seeds: tuple[int, ...] = (0, 1, 2)
-    validation: int = 6  # battery runs spread over the parameters' region that check the linear part
+    # battery runs spread over the parameters' region that measure the linear part's discrepancy
+    # (doe.diagnosis.validation_thetas). Off by default: six runs let one regime switch (a cup
+    # fill that packs to 694 kg/m3 where the line says 582) widen every bulk response's variance
+    # until polydispersity and rolling type C go unseen (README, "An effect's own DEM noise")
+    validation: int = 0
     effects: tuple[str, ...] | None = None      # the candidate library (default: all for the component)
     executor: object = None
     progress: Callable[[str], None] | None = None
@@ -112,7 +116,7 @@ class GapLab:
 
     def surrogate(self) -> Surrogate:
         """Built once from DEM battery runs (centre replicates, one step per parameter, the
-        effects' strengths at every centre seed, the validation runs), every run read from /
+        effects' strengths at every centre seed, any validation runs), every run read from /
         committed to the run store."""
         if self._surrogate is None:
             params, cands = self.parameters(), self.candidates()

@@ -29,7 +29,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("--alpha", type=float, default=0.01, help="significance of the gap gate")
     parser.add_argument("--validation", type=int, default=GapLab.validation,
                         help="battery runs spread over the parameters' region that measure the linear "
-                             "surrogate's own error (0: none)")
+                             "surrogate's own error and add it to every response's variance (default 0: off; "
+                             "the table from --surrogate-csv shows it)")
     parser.add_argument("--confirm", action="store_true", help="run the real DEM battery at the refit point")
     parser.add_argument("--surrogate-csv", default=None, metavar="PATH",
                         help="also write the surrogate: per response its centre, DEM sd, sensitivities, and each "
