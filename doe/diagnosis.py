@@ -14,11 +14,12 @@ J from one-sided finite differences with common random numbers (the same DEM see
 the centre's replicates), d_k through the DEM runs at the effect's strengths, each at every
 seed of the centre (exact at them, quadratic in between, with a leave-one-out sd of that
 interpolation). Each response has a DEM-noise sd from the replicates: the centre's for the
-baseline, along the effect's curve its own (pooled over neighbouring strengths), since an
-effect can change the noise itself: a cohesive column stands in one seed and falls in the next.
-Validation runs at parameter sets spread over the calibration's region give each response a
-discrepancy sd, the linear part's own error there (a silo flow that switches regime inside the
-measured ranges is not linear); it joins every row's variance.
+baseline, along the effect's curve its own (EffectCurve.dem_sd: the larger of the neighbouring
+nodes', never below the centre's), since an effect can change the noise itself: a cohesive
+column stands in one seed and falls in the next. Optional validation runs at parameter sets
+spread over the calibration's region give each response a discrepancy sd, the linear part's
+own error there (a silo flow that switches regime inside the measured ranges is not linear);
+it joins every row's variance.
 The measured ranges of the contact parameters (Tables 2-5) are data too: a pseudo-response
 "measured_range.<parameter>" = theta_j, with the range read as a 95% interval (sd = half width / 2).
 
