@@ -194,7 +194,8 @@ class EffectCurve:
         effect brings is taken from its nodes, and a quieter node is read as the centre's."""
         if self.noise_sd is None:
             return None
-        if abs(phi - self.off) <= 1e-12 * max(1.0, abs(self.off)):
+        hit = self._hit(phi)
+        if hit.size and hit[0] == 0:  # strengths[0] is the off value
             return np.asarray(self.noise_sd[0], dtype=float)
         order = np.argsort(self.strengths)
         xs, sd = np.asarray(self.strengths, dtype=float)[order], np.asarray(self.noise_sd, dtype=float)[order]
