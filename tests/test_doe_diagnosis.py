@@ -414,3 +414,27 @@ def test_validation_runs_measure_what_the_linear_part_misses():
             m = read_measured(pd.concat([pd.DataFrame(rows), range_rows(PARAMS, "seed")], ignore_index=True))
             calls.append(called_label(diagnose(sur, m, CAL)))
         assert calls == [effect] * 10, calls
+
+
+def test_noise_alone_does_not_buy_a_better_fit():
+    # "jitter" changes no response's mean (seeds 0, 1, 2 read +10 s, -10 s, 0 on the pile angle)
+    # and only widens its spread. Without the log-variance term in the deviance, widening the
+    # variance of the angle rows always lowers their chi-square, so the profile would pick a
+    # strength > 0; with it, a null twin's refit stays at the off value
+    jitter = Candidate("jitter", 0.0, (1.0, 2.0))
+
+    def truth_jitter(theta, effect=None, s=0.0, seed=0):
+        y = truth(theta, effect, s, seed)
+        if effect == "jitter":
+            y["aor.angle"] += 10.0 * s * (1, -1, 0)[seed]
+        return y
+
+    pts = surrogate_points(PARAMS, CANDS + [jitter], seeds=(0, 1, 2))
+    sur = build_surrogate(KEYS, PARAMS, CANDS + [jitter],
+                          [truth_jitter(p["theta"], p["effect"] or None, p["strength"], p["seed"]) for p in pts],
+                          seeds=(0, 1, 2))
+    assert sur.effects["jitter"].delta[1:, KEYS.index("aor.angle")] == pytest.approx([0.0, 0.0], abs=1e-9)
+    for s in range(10):
+        d = diagnose(sur, measured(None, 0.0, s), CAL, candidates=["jitter"])
+        row = d.ranking.set_index("effect").loc["jitter"]
+        assert row.strength == 0.0 and row.score < 0, row
