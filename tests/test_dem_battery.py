@@ -83,6 +83,22 @@ def test_layer_is_glued_and_a_frictionless_probe_climbs_out_at_the_hollows_rim(l
     assert onset_angles(ModelSpec(longgu31), "seed", "layer", phase=0.0)[0] > 22.21 + 20.0
 
 
+def test_a_seed_that_shifts_in_its_seat_before_its_onset_still_reads(longgu31):
+    """An elongated seed (aspect 1.5) across the slope on the glued layer at phase 0.5118 shifts
+    in its seat at 21.4-21.7 deg (its speed rises into the band, then dies out) and starts to
+    roll at about 33 deg: the coarse tilt's rise through the band ends at 34.6 deg. Every fine
+    tilt started from 2 to 8 deg below the coarse reading met the shift in its fast approach,
+    and the reading was nan (the diagnosis lost that seed's glued-layer response). The fine
+    tilts now start lower until one runs slowly through the shift: the reading is the onset,
+    above the shift and below the end of the coarse rise."""
+    from dem.contact import ContactModel
+
+    spec = with_effect(ModelSpec(longgu31, ContactModel(rolling="edem", force_velocity="half-step")),
+                       "elongation", 1.5)
+    _, rolling = onset_angles(spec, "seed", "layer", phase=0.5118)
+    assert 21.7 < rolling < 34.6
+
+
 def test_rebound_ratio_is_e_squared(spec, longgu31):
     e = longgu31.pair("seed", "steel").restitution
     out = battery.TESTS["rebound"].run(spec)

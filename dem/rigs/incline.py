@@ -119,22 +119,25 @@ def tilt_onset(build, size_m: float = 0.75e-3, rate_deg_s: float = TILT_RATE_DEG
     glued hollow within 0.25 deg of the geometry's (a probe climbing out is not a probe on a
     plane: its rise is parabolic only at the start). A sample that has not moved by `max_deg`
     (cohesion can hold a seed on a vertical plate) reads `max_deg`, as the lab's end stop would.
-    nan only when the fine tilt fails to see the onset the coarse one saw."""
+    A sample may also shift in its seat before its onset: a brief rise into the band that dies
+    out (an elongated seed rocking on the glued layer at 21 deg, its onset at 33). The coarse
+    tilt passes over it; a fine tilt whose fast approach meets it stops, and the next one starts
+    `margin_deg` lower, down to level if need be, so the fine part runs slowly through it.
+    nan only when no fine tilt, from level included, sees the onset the coarse one saw."""
     if not (0 < fine_rate_deg_s <= rate_deg_s <= 360 and size_m > 0 and 0 < max_deg <= 90 and margin_deg > 0):
         raise ValueError("tilt rates must satisfy 0 < fine <= coarse <= 360 deg/s, the sample size be > 0, max angle "
                          "lie in (0, 90] deg and the margin be > 0")
     coarse = _tilt(build, size_m, rate_deg_s, rate_deg_s, max_deg, max_deg, settle_s, speeds)
     if math.isnan(coarse):
         return float(max_deg)
+    if not math.isfinite(coarse):
+        return float("nan")
     start = coarse
-    for _ in range(4):
-        if not math.isfinite(start):
-            return float("nan")
+    while True:  # each failed fine tilt starts margin_deg lower; the one from level is the last
         start = max(0.0, start - margin_deg)
         fine = _tilt(build, size_m, rate_deg_s, fine_rate_deg_s, start, max_deg, settle_s, speeds)
         if not math.isnan(fine) or start == 0.0:
             return fine if math.isnan(fine) else max(0.0, fine)  # rolling on a level plate reads 0
-    return float("nan")
 
 
 def _tilt(build, size_m, rate_deg_s, fine_rate_deg_s, fine_from_deg, max_deg, settle_s, speeds) -> float:
