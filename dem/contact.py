@@ -94,9 +94,11 @@ COHESION_MODELS = {"off": 0, "sjkr": 1}
 FORCE_VELOCITIES = {"predicted": 1.0, "half-step": 0.0}  # the share of dt/2 a added to the half-kicked v
 
 # Column layout of the pair table (table[mat_i, mat_j, column]). P_COHESION: SJKR k (J/m^3,
-# 0 unless the model's cohesion is "sjkr"); P_VISCOUS_TIME: Brilliantov A (s).
-P_ESTAR, P_GSTAR, P_BETA, P_MU_S, P_MU_R, P_ETA_R, P_COHESION, P_VISCOUS_TIME = range(8)
-N_PAIR_COLUMNS = 8
+# 0 unless the model's cohesion is "sjkr"); P_VISCOUS_TIME: Brilliantov A (s); P_TANGENT_ROOT:
+# sqrt(S_t / S_n) = sqrt(4 G* / E*), derived from E* and G*, so the tangential damping is the
+# normal one times a constant and the kernel takes one square root fewer per contact.
+P_ESTAR, P_GSTAR, P_BETA, P_MU_S, P_MU_R, P_ETA_R, P_COHESION, P_VISCOUS_TIME, P_TANGENT_ROOT = range(9)
+N_PAIR_COLUMNS = 9
 
 
 def damping_ratio_from_restitution(e: float) -> float:
@@ -162,6 +164,7 @@ def build_pair_table(materials: MaterialSet, model: ContactModel) -> np.ndarray:
                                               mj.poisson_ratio, mj.youngs_modulus_pa)
             table[i, j, P_ESTAR] = e_star
             table[i, j, P_GSTAR] = g_star
+            table[i, j, P_TANGENT_ROOT] = math.sqrt(4.0 * g_star / e_star)
             table[i, j, P_BETA] = damping_ratio_from_restitution(p.restitution)
             table[i, j, P_MU_S] = p.static_friction
             table[i, j, P_MU_R] = p.rolling_friction

@@ -4,10 +4,12 @@ One step, always in this order:
   1. kick_drift       v += dt/2 a, w += dt/2 alpha, x += dt v   (velocity Verlet, first half)
      body_kick_drift  the same for clumps (NO_SQUISH rotation); their sphere rows are placed
   2. walls advance    moving walls translate by their velocity times dt
-  3. rebuild?         when a particle moved more than skin/2 since the last list: sort by cell,
-                      rebuild the half list, match history by particle id
+  3. rebuild?         when a particle, a wall or a mesh moved more than skin/2 since the last
+                      list: sort by cell, rebuild the half list (history matched by particle
+                      id) and each particle's walls within reach
   4. pair_forces      every listed pair's contact (history updated in place)
-  5. gather_walls_kick  per particle: sum pair results, walls, gravity, air drag; second half kick
+  5. gather_walls_kick  per particle: sum pair results, walls within reach, gravity, air drag;
+                        second half kick
      body_gather_kick   per clump: sum its spheres' forces and torques, gravity, air drag; second
                         half kick
   6. observers        read-only callbacks `(step, state)` every `every` steps
@@ -26,7 +28,7 @@ import numpy as np
 from dem.contact import P_VISCOUS_TIME, ContactModel, build_pair_table
 from dem.effects import Air
 from dem.kernels.energy import hertz_elastic_energy
-from dem.kernels.forces import gather_walls_kick, kick_drift, pair_forces
+from dem.kernels.forces import gather_walls_kick, kick_drift, pair_forces, wall_candidates
 from dem.clumps import Bodies
 from dem.kernels.neighbors import (body_rows_csr, build_half_list, build_reverse, cell_grid, match_history,
                                    sort_by_cell)
@@ -215,6 +217,10 @@ class Simulation:
         # not in contact, so no stale history survives a rebuild (flags then track contacts)
         nl.touching[:] = 1
         self.wall_touching = np.ones(self.wall_hist.shape[0], dtype=np.uint8)
+        wl = self.walls
+        self._wall_start, self._wall_cand = wall_candidates(s.x, s.radius, wl.kind, wl.geom, self.skin,
+                                                            self.wall_hist, self.wall_touching)
+        wl.travel = 0.0
         self.nlist = nl
         self._x_ref = s.x.copy()
         self._set_sphere_drag()
@@ -278,7 +284,7 @@ class Simulation:
                                      self._vp, self._wp)
         if len(wl) or wl.meshes:
             wl.advance(self.dt)
-        if moved or wl.mesh_travel > 0.5 * self.skin:
+        if moved or wl.mesh_travel > 0.5 * self.skin or wl.travel > 0.5 * self.skin:
             self._rebuild()
             nl = self.nlist
         pair_forces(s.x, self._vp, self._wp, s.radius, s.mass, s.moment, s.material, s.locked, nl.start, nl.partner,
@@ -292,7 +298,7 @@ class Simulation:
                         wl.tri_mesh, wl.mesh_vel, wl.mesh_mat, self.table, self.model.rolling_code, self.dt, mf, mt, mc)
         gather_walls_kick(s.x, s.v, s.w, self._vp, self._wp, s.f, s.t, s.radius, s.mass, s.moment, s.material,
                           s.locked, s.body, nl.rev_start, nl.rev_k, self._own_f, self._own_t, self._own_c,
-                          nl.out_f, nl.out_tj, nl.out_c, nl.touching,
+                          nl.out_f, nl.out_tj, nl.out_c, nl.touching, self._wall_start, self._wall_cand,
                           wl.kind, wl.geom, wl.vel, wl.mat, self.wall_hist, self.wall_touching, mf, mt, mc,
                           self.table, self.model.rolling_code, self.dt, self.gravity, self._drag)
         if b.n:

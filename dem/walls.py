@@ -113,6 +113,7 @@ class WallSet:
         self.mesh_vel = np.array([np.asarray(m.velocity, dtype=np.float64) for m in self.meshes]).reshape(-1, 3)
         self.mesh_mat = np.array([material_index(m.material) for m in self.meshes], dtype=np.int64)
         self.mesh_travel = 0.0  # largest mesh displacement since the candidate lists were built
+        self.travel = 0.0       # largest plane or cylinder displacement since then (the same role)
 
     def __len__(self):
         return len(self.walls)
@@ -125,6 +126,8 @@ class WallSet:
 
     def advance(self, dt: float) -> None:
         self.geom[:, 0:3] += self.vel * dt
+        if len(self.walls) and np.any(self.vel):
+            self.travel += float(np.linalg.norm(self.vel, axis=1).max()) * dt
         if len(self.meshes) and np.any(self.mesh_vel):
             self.tri += (self.mesh_vel[self.tri_mesh] * dt)[:, None, :]
             self.mesh_travel += float(np.linalg.norm(self.mesh_vel, axis=1).max()) * dt

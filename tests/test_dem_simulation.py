@@ -94,3 +94,26 @@ def test_the_engine_prefers_openmp_to_tbb_for_its_threads(longgu31):
     except ImportError:
         return  # no OpenMP in this numba build: the next layer is fine
     assert numba.threading_layer() == "omp"
+
+
+@pytest.mark.parametrize("wall", ["plane", "cylinder"])
+def test_a_moving_wall_reaches_a_sphere_at_rest(longgu31, wall):
+    """Each particle is checked only against the walls within reach at the last rebuild
+    (dem.kernels.forces.wall_candidates), so a wall that moves must itself trigger rebuilds: a
+    sphere at rest, five skins away, is met by a plate (or a tube's outer face) driven at
+    0.1 m/s and leaves at (1 + e) v, a wall of infinite mass. Without the wall's travel in the
+    rebuild rule the wall passes through it. 2% is the restitution tests' tolerance at 2% of
+    the Rayleigh time."""
+    v = 0.1
+    st = spheres(np.array([[0.0, 0.0, 0.0]]), R, 1200.0, longgu31.index("seed"))
+    skin = 0.3 * 2.0 * R
+    gap = R + 5.0 * skin
+    if wall == "plane":
+        walls, axis = [Plane([0, 0, -gap], [0, 0, 1], velocity=[0, 0, v])], 2
+    else:  # a vertical tube beside the sphere, its outer face a gap away, sliding towards it
+        from dem.walls import Cylinder
+        walls, axis = [Cylinder([-gap - 0.01, 0, -0.01], [0, 0, 1], 0.01, 0.02, velocity=[v, 0, 0])], 0
+    sim = Simulation(st, longgu31, ContactModel(), walls=walls, gravity=(0.0, 0.0, 0.0), dt_fraction=0.02)
+    sim.run(int(1.5 * (gap - R) / v / sim.dt) + 2000)
+    e = longgu31.pair("seed", "steel").restitution
+    assert sim.state.v[0, axis] == pytest.approx((1.0 + e) * v, rel=0.02)

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit, prange
 
 from dem.kernels.laws import ROLL_EDEM, ROLL_EDEM_HOLD, contact_law, wall_contact_law
@@ -126,10 +127,55 @@ def _wall_contact(i, wk, x, radius, wall_kind, wall_geom):
     return radius[i] - dist, ex / dist, ey / dist, ez / dist
 
 
+@njit(cache=True, nogil=True)
+def wall_candidates(x, radius, wall_kind, wall_geom, skin, wall_hist, wall_touching):
+    """For each particle, the walls it could touch before the next rebuild (CSR: walls of i are
+    cand[start[i]:start[i+1]], ascending). A rebuild comes before a particle or a wall has moved
+    skin/2, so a particle farther than r + skin from a wall (or more than skin behind a plane)
+    cannot reach it; the gather evaluates only the candidates, in the order it evaluated all
+    walls, so the sums are the same. The history of every other (particle, wall) entry is
+    cleared here: it cannot be in contact."""
+    n = x.shape[0]
+    nw = wall_kind.shape[0]
+    near = np.zeros(n * nw, dtype=np.uint8)
+    for i in range(n):
+        for wk in range(nw):
+            g = wall_geom[wk]
+            if wall_kind[wk] == WALL_PLANE:
+                s = (x[i, 0] - g[0]) * g[3] + (x[i, 1] - g[1]) * g[4] + (x[i, 2] - g[2]) * g[5]
+                reach = -skin < s < radius[i] + skin
+            else:
+                delta, _nx, _ny, _nz = _wall_contact(i, wk, x, radius, wall_kind, wall_geom)
+                # delta = r - dist; -1 also marks the points where the normal is undefined (on
+                # the axis, on the shell itself): those are kept, which costs nothing
+                reach = delta > -skin or delta == -1.0
+            hk = i * nw + wk
+            if reach:
+                near[hk] = 1
+            else:
+                wall_touching[hk] = 0
+                for c in range(wall_hist.shape[1]):
+                    wall_hist[hk, c] = 0.0
+    start = np.zeros(n + 1, dtype=np.int64)
+    for i in range(n):
+        c = 0
+        for wk in range(nw):
+            c += near[i * nw + wk]
+        start[i + 1] = start[i] + c
+    cand = np.empty(start[n], dtype=np.int64)
+    for i in range(n):
+        r = start[i]
+        for wk in range(nw):
+            if near[i * nw + wk]:
+                cand[r] = wk
+                r += 1
+    return start, cand
+
+
 @njit(cache=True, parallel=True, nogil=True)
 def gather_walls_kick(x, v, w, vp, wp, f, t, radius, mass, moment, material, locked, body,
                       rev_start, rev_k, own_f, own_t, own_c, out_f, out_tj, out_c, touching,
-                      wall_kind, wall_geom, wall_vel, wall_mat, wall_hist, wall_touching,
+                      wall_start, wall_cand, wall_kind, wall_geom, wall_vel, wall_mat, wall_hist, wall_touching,
                       mesh_f, mesh_t, mesh_c, table, rolling, dt, gravity, drag):
     """On return own_c[i] of a clump sphere holds its summed EDEM rolling magnitude (pairs,
     walls, meshes), which body_gather_kick applies against the body's spin.
@@ -156,7 +202,8 @@ def gather_walls_kick(x, v, w, vp, wp, f, t, radius, mass, moment, material, loc
                 ty += out_tj[k, 1]
                 tz += out_tj[k, 2]
                 c_roll += out_c[k]
-        for wk in range(nw):
+        for r in range(wall_start[i], wall_start[i + 1]):  # the walls within reach (wall_candidates)
+            wk = wall_cand[r]
             delta, nx, ny, nz = _wall_contact(i, wk, x, radius, wall_kind, wall_geom)
             hk = i * nw + wk
             if delta <= 0.0:

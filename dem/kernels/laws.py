@@ -17,7 +17,8 @@ import math
 
 from numba import njit
 
-from dem.contact import P_BETA, P_COHESION, P_ESTAR, P_ETA_R, P_GSTAR, P_MU_R, P_MU_S, P_VISCOUS_TIME
+from dem.contact import (P_BETA, P_COHESION, P_ESTAR, P_ETA_R, P_GSTAR, P_MU_R, P_MU_S, P_TANGENT_ROOT,
+                          P_VISCOUS_TIME)
 
 ROLL_OFF, ROLL_EDEM, ROLL_RELATIVE, ROLL_EPSD, ROLL_EDEM_HOLD = 0, 1, 2, 3, 4
 _SQRT_5_6 = math.sqrt(5.0 / 6.0)
@@ -52,7 +53,8 @@ def contact_law(nx, ny, nz, delta, a_i, a_j, r_star, m_star,
     fn_el = (4.0 / 3.0) * e_star * sqrt_rd * delta
     s_n = 2.0 * e_star * sqrt_rd
     vn = vx * nx + vy * ny + vz * nz
-    gamma_n = -2.0 * _SQRT_5_6 * beta * math.sqrt(s_n * m_star) + table[mi, mj, P_VISCOUS_TIME] * s_n
+    damping = -2.0 * _SQRT_5_6 * beta * math.sqrt(s_n * m_star)  # EDEM's, of the normal stiffness
+    gamma_n = damping + table[mi, mj, P_VISCOUS_TIME] * s_n
     fn = fn_el - gamma_n * vn
     fn_pos = fn if fn > 0.0 else 0.0  # the repulsive force: what the Coulomb cap and rolling see
 
@@ -66,7 +68,7 @@ def contact_law(nx, ny, nz, delta, a_i, a_j, r_star, m_star,
     hy += vty * dt
     hz += vtz * dt
     s_t = 8.0 * g_star * sqrt_rd
-    gamma_t = -2.0 * _SQRT_5_6 * beta * math.sqrt(s_t * m_star)
+    gamma_t = damping * table[mi, mj, P_TANGENT_ROOT]  # -2 sqrt(5/6) beta sqrt(S_t m*)
     ftx = -s_t * hx - gamma_t * vtx
     fty = -s_t * hy - gamma_t * vty
     ftz = -s_t * hz - gamma_t * vtz
