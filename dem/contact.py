@@ -96,7 +96,9 @@ FORCE_VELOCITIES = {"predicted": 1.0, "half-step": 0.0}  # the share of dt/2 a a
 # Column layout of the pair table (table[mat_i, mat_j, column]). P_COHESION: SJKR k (J/m^3,
 # 0 unless the model's cohesion is "sjkr"); P_VISCOUS_TIME: Brilliantov A (s); P_TANGENT_ROOT:
 # sqrt(S_t / S_n) = sqrt(4 G* / E*), derived from E* and G*, so the tangential damping is the
-# normal one times a constant and the kernel takes one square root fewer per contact.
+# normal one times a constant and the kernel takes one square root fewer per contact. New
+# columns go last: numba's cache of a kernel that inlines the contact law (dem/kernels/mesh.py)
+# is not invalidated when another file's constants change, so existing indices keep their meaning.
 P_ESTAR, P_GSTAR, P_BETA, P_MU_S, P_MU_R, P_ETA_R, P_COHESION, P_VISCOUS_TIME, P_TANGENT_ROOT = range(9)
 N_PAIR_COLUMNS = 9
 

@@ -66,7 +66,7 @@ def test_pair_table_columns_and_cohesion_switch(longgu31):
     table = build_pair_table(spec.materials, spec.model)
     i, j = longgu31.index("seed"), longgu31.index("steel")
     assert table[i, j, P_COHESION] == 2e5 and table[i, j, P_VISCOUS_TIME] == 1e-6
-    assert np.all(build_pair_table(longgu31, ContactModel())[..., P_COHESION:] == 0.0)
+    assert np.all(build_pair_table(longgu31, ContactModel())[..., [P_COHESION, P_VISCOUS_TIME]] == 0.0)
     with pytest.raises(ValueError, match="cohesion='sjkr'"):  # a card's k is never silently dropped
         build_pair_table(spec.materials, ContactModel())
 
