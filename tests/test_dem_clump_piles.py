@@ -31,10 +31,11 @@ def test_a_cluster_pile_forms_and_its_angles_are_reported(one_thread):
     # a hundred clusters make a heap about 2.4 sizes high: too low for the flank's four bins or
     # the chord's floor (they report nan), read by the cone cross-check; the 1,000-cluster piles
     # of the cluster calibration are read by the chord (README). The heap's width is one draw of
-    # a chaotic pour: rounding-level changes of the engine (2026-12-18: the tangential damping
-    # computed from the normal one) moved its toe from 2.50 to 2.25 and 1.75 sizes, its height
-    # 2.46, 2.43, 2.35. So a mound is asked for, stacked at least two high with a flank at least
-    # one size out, not a width.
+    # a chaotic pour. Changes of the engine at the level of rounding moved its toe from 2.50
+    # sizes to 2.25 (2026-12-18: the tangential damping computed from the normal one) and to 1.75
+    # (that, and the rebuilds a moving wall now triggers, which re-sort the sums), and its height
+    # from 2.46 to 2.43 and 2.35 sizes. So a mound is asked for: stacked at least two high, with a
+    # flank at least one size out. Not a width.
     result, _ = poured_pile("cluster")
     d = result.pile.bin_m  # the volume-equivalent diameter the pile is read on
     assert result.pile_height_m > 2.0 * d and result.toe_radius_m > d  # a mound: above the toe height, with a toe
