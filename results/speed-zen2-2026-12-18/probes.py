@@ -6,6 +6,7 @@ Run from the repository root at commit 154e91e (before the kernel changes of thi
 
     git worktree add /tmp/probe 154e91e && cd /tmp/probe
     N=20000 python results/speed-zen2-2026-12-18/probes.py     # (copy the script there first)
+    N=20000 python results/speed-zen2-2026-12-18/probes.py --count-sliding
 
 The kernels are cut out of dem/kernels/forces.py and laws.py as text, edited and compiled
 from a temporary module, so nothing here duplicates them.
@@ -80,6 +81,21 @@ def main():
         return (time.perf_counter() - t0) / repeats * 1e3
 
     base = kernel_source()
+    if "--count-sliding" in sys.argv:  # the partner's rolling magnitude slot carries 1 where the cap binds
+        source = base.replace(CAP, "    slid = 0.0\n    if ft2 > cap * cap:\n        slid = 1.0\n"
+                                   "        scale = cap / math.sqrt(ft2)")
+        source = source.replace("return fx, fy, fz, tix, tiy, tiz, tjx, tjy, tjz, c_i, c_j",
+                                "return fx, fy, fz, tix, tiy, tiz, tjx, tjy, tjz, c_i, slid")
+        with tempfile.TemporaryDirectory() as folder:
+            counter = load("counter", source, folder)
+            out_c = np.zeros_like(nl.out_c)
+            counter.pair_forces(s.x, sim._vp, sim._wp, s.radius, s.mass, s.moment, s.material, s.locked, nl.start,
+                                nl.partner, nl.hist.copy(), sim.table, sim.model.rolling_code, sim.dt, np.zeros((n, 3)),
+                                np.zeros((n, 3)), np.zeros(n), np.zeros_like(nl.out_f), np.zeros_like(nl.out_tj), out_c,
+                                nl.touching.copy())
+        m = nl.partner.shape[0]
+        print(f"{int(out_c[:m].sum())} of {m} listed pairs slide (at the Coulomb cap)")
+        return
     with tempfile.TemporaryDirectory() as folder:
         reference = load("reference", base, folder)
         for label, edits in VARIANTS.items():
