@@ -100,11 +100,17 @@ def pair_forces(x, vp, wp, radius, mass, moment, material, locked, nb_start, nb_
 
 
 @njit(cache=True, inline="always")
+def _plane_height(i, x, g):
+    """Signed distance of particle i's centre from the plane of geometry row g (+ on its side)."""
+    return (x[i, 0] - g[0]) * g[3] + (x[i, 1] - g[1]) * g[4] + (x[i, 2] - g[2]) * g[5]
+
+
+@njit(cache=True, inline="always")
 def _wall_contact(i, wk, x, radius, wall_kind, wall_geom):
     """(overlap, normal from wall to particle); overlap <= 0 means no contact."""
     g = wall_geom[wk]
     if wall_kind[wk] == WALL_PLANE:
-        s = (x[i, 0] - g[0]) * g[3] + (x[i, 1] - g[1]) * g[4] + (x[i, 2] - g[2]) * g[5]
+        s = _plane_height(i, x, g)
         if s <= 0.0:  # behind the plane: not a contact (the plane is one-sided)
             return -1.0, 0.0, 0.0, 0.0
         return radius[i] - s, g[3], g[4], g[5]
@@ -140,9 +146,8 @@ def wall_candidates(x, radius, wall_kind, wall_geom, skin, wall_hist, wall_touch
     near = np.zeros(n * nw, dtype=np.uint8)
     for i in range(n):
         for wk in range(nw):
-            g = wall_geom[wk]
             if wall_kind[wk] == WALL_PLANE:
-                s = (x[i, 0] - g[0]) * g[3] + (x[i, 1] - g[1]) * g[4] + (x[i, 2] - g[2]) * g[5]
+                s = _plane_height(i, x, wall_geom[wk])
                 reach = -skin < s < radius[i] + skin
             else:
                 delta, _nx, _ny, _nz = _wall_contact(i, wk, x, radius, wall_kind, wall_geom)
