@@ -47,6 +47,10 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as err:  # bad input: a message the user can act on, no traceback
         print(f"reposelab {args.command}: error: {err}", file=sys.stderr)
         return 2
+    except OSError as err:  # a file that cannot be read or written: name it
+        where = f" {err.filename}" if err.filename else ""
+        print(f"reposelab {args.command}: error: cannot use{where}: {err.strerror or err}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

@@ -1,9 +1,26 @@
 """Files a user can open elsewhere: pile snapshots as legacy VTK or PLY point sets (ParaView)."""
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
+
+
+SNAPSHOT_SUFFIXES = (".vtk", ".ply", ".npz")
+
+
+def check_output_path(path: str | Path, what: str, suffixes: tuple[str, ...] | None = None) -> Path:
+    """Refuse, before anything is computed, an output file that could not be written there."""
+    path = Path(path)
+    if suffixes is not None and path.suffix.lower() not in suffixes:
+        raise ValueError(f"{what} {path}: use a {', '.join(suffixes[:-1])} or {suffixes[-1]} file name")
+    folder = path.parent
+    if not folder.is_dir():
+        raise ValueError(f"{what} {path}: the folder {folder} does not exist; create it first")
+    if not os.access(folder, os.W_OK):
+        raise ValueError(f"{what} {path}: the folder {folder} is not writable")
+    return path
 
 
 def write_snapshot(path: str | Path, positions_m: np.ndarray, radii_m: np.ndarray) -> Path:
@@ -27,5 +44,5 @@ def write_snapshot(path: str | Path, positions_m: np.ndarray, radii_m: np.ndarra
         body = [f"{p[0]:.9g} {p[1]:.9g} {p[2]:.9g} {v:.9g}" for p, v in zip(x, r)]
         path.write_text("\n".join(header + body) + "\n")
     else:
-        raise ValueError(f"snapshot {path}: use a .vtk, .ply or .npz file name")
+        check_output_path(path, "snapshot", SNAPSHOT_SUFFIXES)  # raises: the suffix is not one of ours
     return path

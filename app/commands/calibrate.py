@@ -972,6 +972,7 @@ def run(args) -> int:
     store_path = Path(args.store)
     store_path.parent.mkdir(parents=True, exist_ok=True)
     out_dir = Path(args.out) if args.out else store_path.parent / name
+    (out_dir / "piles").mkdir(parents=True, exist_ok=True)  # fails now, not after a pile has run
     config.simulator = replace(config.simulator, snapshot_dir=str(out_dir / "piles"))
     executor, client = make_executor(args.executor, args.workers, args.threads, args.scheduler, _stderr)
     try:

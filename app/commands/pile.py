@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import json
 
-from app.io import write_snapshot
+from app.io import SNAPSHOT_SUFFIXES, check_output_path, write_snapshot
 from dem.contact import FORCE_VELOCITIES, ROLLING_MODELS, ContactModel
 from dem.materials import DEFAULT_MATERIAL_CARD, load_card_table, load_material_card
 from dem.rigs.lifting_cylinder import DEFAULT_DT_FRACTION, FILL_PACKINGS, LiftingCylinderGeometry, LiftingCylinderTest
@@ -102,6 +102,8 @@ def card_fill_packing(card_path) -> str:
 
 def run(args) -> int:
     set_threads(args.threads)
+    if args.snapshot:
+        check_output_path(args.snapshot, "snapshot", SNAPSHOT_SUFFIXES)
     materials = materials_from_args(args)
     test = LiftingCylinderTest(materials, contact_model_from_args(args), n_particles=args.n, seed=args.seed,
                                component=args.component, radius_m=seed_radius_m(args.material),
@@ -109,8 +111,6 @@ def run(args) -> int:
                                dt_fraction=card_dt_fraction(args.material) if args.dt_fraction is None
                                else args.dt_fraction, n_sides=args.sides)
     result = test.run()
-    if args.snapshot:
-        write_snapshot(args.snapshot, result.positions_m, result.radii_m)
     if args.json:
         print(json.dumps(result.to_json(), indent=2))
     else:
@@ -118,4 +118,6 @@ def run(args) -> int:
         print(f"angle of repose {result.angle_of_repose_deg:.2f} deg (sides: {sides}); "
               f"{result.n_particles} particles, {result.steps} steps, {result.sim_time_s:.2f} s simulated "
               f"in {result.wall_time_s:.1f} s")
+    if args.snapshot:  # after the result is printed: a full disk loses the file, not the pile
+        write_snapshot(args.snapshot, result.positions_m, result.radii_m)
     return 0

@@ -12,6 +12,7 @@ from pathlib import Path
 import pandas as pd
 
 from app.gap import GapLab
+from app.io import check_output_path
 from dem.effects import EFFECTS
 
 NAME = "twin"
@@ -60,6 +61,8 @@ def add_arguments(parser) -> None:
 
 
 def run(args) -> int:
+    check_output_path(args.out, "--out")  # now, not after the battery has run
+    check_output_path(args.truth, "--truth")
     effects = parse_effects(args.effect, args.strength, args.also)
     theta = {}
     for item in args.set:

@@ -659,6 +659,13 @@ def load_calibration_config(component: str, config_path: str | Path | None = Non
         raise ValueError(f"second_leg must be true or false, got {options['second_leg']!r}")
     if options["pb_runs"] is not None:
         options["pb_runs"] = int(options["pb_runs"])
+    if options["moving"] is not None:  # checked now, not after the screening's piles
+        if isinstance(options["moving"], str) or not options["moving"]:
+            raise ValueError(f"moving must be a list of factor names, got {options['moving']!r}")
+        options["moving"] = [str(m) for m in options["moving"]]
+        unknown = [m for m in options["moving"] if m not in set(factors["name"])]
+        if unknown:
+            raise ValueError(f"moving names {unknown}, not among the factors {list(factors['name'])}")
     if options["n_steps"] < 2 or options["max_steps"] < options["n_steps"] or options["extend_by"] < 1:
         raise ValueError("need n_steps >= 2, max_steps >= n_steps and extend_by >= 1")
 

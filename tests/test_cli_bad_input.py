@@ -1,0 +1,56 @@
+"""Bad input to the CLI: a message that names what to change, exit status 2, no traceback, and
+nothing simulated first (a long run must not be lost to a typo found at its end)."""
+import json
+
+import pytest
+
+from app.cli import main
+from app.gap import GapLab
+from dem.rigs.lifting_cylinder import LiftingCylinderTest
+
+TINY = ["--n", "40", "--cylinder-diameter-mm", "8", "--cylinder-height-mm", "12", "--fill-top-mm", "11",
+        "--fill-time-s", "0.005", "--lift-height-mm", "0.5", "--rest-max-s", "0.002", "--threads", "1"]
+
+
+@pytest.fixture
+def nothing_runs(monkeypatch):
+    """Any pile, twin or calibration started fails the test."""
+    def refuse(*args, **kwargs):
+        raise AssertionError("the command simulated before it checked its input")
+    monkeypatch.setattr(LiftingCylinderTest, "run", refuse)
+    monkeypatch.setattr(GapLab, "twin", refuse)
+    monkeypatch.setattr("app.commands.calibrate.run_calibration", refuse)
+
+
+@pytest.mark.parametrize("argv, says", [
+    (["pile", "--snapshot", "{tmp}/missing/pile.vtk"], "the folder {tmp}/missing does not exist"),
+    (["pile", "--snapshot", "{tmp}/pile.txt"], "use a .vtk, .ply or .npz file name"),
+    (["twin", "--effect", "cohesion", "--strength", "1e4", "--out", "{tmp}/missing/m.csv", "--truth", "{tmp}/t.json"],
+     "--out {tmp}/missing/m.csv: the folder {tmp}/missing does not exist"),
+    (["twin", "--effect", "cohesion", "--strength", "1e4", "--out", "{tmp}/m.csv", "--truth", "{tmp}/missing/t.json"],
+     "--truth {tmp}/missing/t.json: the folder {tmp}/missing does not exist"),
+    (["calibrate", "--component", "stalk", "--moving", "B,Z", "--store", "{tmp}/s.sqlite"],
+     "moving names ['Z'], not among the factors"),
+    (["calibrate", "--component", "seed", "--store", "{tmp}/s.sqlite", "--out", "{tmp}/file.txt/out"],
+     "cannot use {tmp}/file.txt/out"),
+    (["diagnose", "{tmp}/missing.csv"], "cannot use {tmp}/missing.csv: No such file or directory"),
+])
+def test_bad_input_is_refused_with_a_message_before_anything_runs(argv, says, tmp_path, capsys, nothing_runs):
+    (tmp_path / "file.txt").write_text("a file where a folder is asked for")
+    argv = [a.replace("{tmp}", str(tmp_path)) for a in argv]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert f"reposelab {argv[0]}: error:" in err and says.replace("{tmp}", str(tmp_path)) in err
+    assert "Traceback" not in err
+
+
+def test_a_pile_whose_snapshot_cannot_be_written_still_prints_its_result(tmp_path, capsys, monkeypatch):
+    def disk_full(path, *args):
+        raise OSError(28, "No space left on device", str(path))
+    monkeypatch.setattr("app.commands.pile.write_snapshot", disk_full)
+    target = tmp_path / "pile.npz"
+    assert main(["pile", *TINY, "--snapshot", str(target), "--json"]) == 2
+    out, err = capsys.readouterr()
+    result = json.loads(out)
+    assert result["n_particles"] == 40 and result["steps"] > 0
+    assert f"cannot use {target}: No space left on device" in err
