@@ -91,6 +91,19 @@ def test_pile_simulator_pickles_and_its_fingerprint_tracks_the_rig():
     assert replace(sim, geometry=replace(sim.geometry, lay_flat=True)).fingerprint() != sim.fingerprint()
     with pytest.raises(ValueError, match="not factors"):
         sim(pd.DataFrame({"Z": [0.1], "seed": [1]}))
+
+
+def test_a_calibrations_name_does_not_depend_on_where_the_checkout_lies(tmp_path):
+    from dataclasses import replace
+    sim = load_calibration_config("seed").simulator
+    card = Path(sim.card_path)
+    elsewhere = tmp_path / "another-clone" / card.name
+    elsewhere.parent.mkdir()
+    elsewhere.write_bytes(card.read_bytes())
+    assert replace(sim, card_path=str(elsewhere)).fingerprint() == sim.fingerprint()
+    edited = tmp_path / card.name
+    edited.write_bytes(card.read_bytes() + b"\n# one more line\n")
+    assert replace(sim, card_path=str(edited)).fingerprint() != sim.fingerprint()
     with pytest.raises(ValueError, match="component"):
         replace(sim, component="chaff")
 

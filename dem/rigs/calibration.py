@@ -185,8 +185,12 @@ class PileSimulator:
         return ContactModel(rolling=self.rolling, force_velocity=self.force_velocity)
 
     def fingerprint(self) -> str:
-        """A short hash of `settings()` (threads and snapshots do not change a result)."""
-        payload = json.dumps(self.settings(), sort_keys=True, default=str)
+        """A short hash of `settings()`. Threads and snapshots do not change a result, nor does
+        where the checkout lies: the card counts by its file name and its content's hash, so a
+        store still resumes its calibration from a clone in another folder."""
+        settings = self.settings()
+        settings["card_path"] = Path(settings["card_path"]).name
+        payload = json.dumps(settings, sort_keys=True, default=str)
         return hashlib.sha256(payload.encode()).hexdigest()[:10]
 
     # one pile ---------------------------------------------------------------------------------
