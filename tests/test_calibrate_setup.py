@@ -91,6 +91,8 @@ def test_pile_simulator_pickles_and_its_fingerprint_tracks_the_rig():
     assert replace(sim, geometry=replace(sim.geometry, lay_flat=True)).fingerprint() != sim.fingerprint()
     with pytest.raises(ValueError, match="not factors"):
         sim(pd.DataFrame({"Z": [0.1], "seed": [1]}))
+    with pytest.raises(ValueError, match="component"):
+        replace(sim, component="chaff")
 
 
 def test_a_calibrations_name_does_not_depend_on_where_the_checkout_lies(tmp_path):
@@ -104,8 +106,6 @@ def test_a_calibrations_name_does_not_depend_on_where_the_checkout_lies(tmp_path
     edited = tmp_path / card.name
     edited.write_bytes(card.read_bytes() + b"\n# one more line\n")
     assert replace(sim, card_path=str(edited)).fingerprint() != sim.fingerprint()
-    with pytest.raises(ValueError, match="component"):
-        replace(sim, component="chaff")
 
 
 class LinearLaw:
