@@ -160,6 +160,25 @@ def screening(factors, simulate: Simulate, n_runs: int | None = None, replicates
     return out
 
 
+def screening_effects_without(screening: Screening, factors, leave_out: pd.Series, response: str,
+                              alpha: float = 0.05) -> pd.DataFrame | None:
+    """The screening's effects refitted with the runs flagged in `leave_out` left out (a pile too
+    low to read, recorded as a placeholder): how much of a factor's significance rests on them.
+    None when nothing is left out, or the runs that remain cannot test every main effect (too few
+    of them, or two factors alias in them)."""
+    keep = ~leave_out.reindex(screening.runs.index, fill_value=False).astype(bool)
+    if keep.all():
+        return None
+    fs = as_factors(factors)
+    names = [f.name for f in fs]
+    coded = to_coded(screening.runs[keep], fs)
+    X = np.column_stack([np.ones(int(keep.sum()))] + [coded[n].to_numpy(float) for n in names])
+    if len(X) - X.shape[1] < 1 or np.linalg.matrix_rank(X) < X.shape[1]:
+        return None
+    fit = fit_model(coded, response, main_effect_terms(names), factors=fs, replicate_columns=names)
+    return standardized_effects(fit, alpha)
+
+
 def ascent(factors, effects: pd.DataFrame, simulate: Simulate, target: float,
            held: Mapping[str, float] | pd.DataFrame | None = None,
            step_sizes: Mapping[str, float] | None = None, base: Mapping[str, float] | None = None,

@@ -405,3 +405,38 @@ def test_the_force_velocity_is_its_own_rig_and_its_card_says_so(tmp_path):
     assert card_force_velocity(DEFAULT_MATERIAL_CARD) == "predicted"
     with pytest.raises(ValueError, match="force velocity 'implicit' unknown"):
         load_calibration_config("seed", overrides={"calibration": {"force_velocity": "implicit"}})
+
+
+class FlooredPile(PileSimulator):
+    """The linear law, but a pile under 8.5 deg is "too low to read": 0 deg, no side read, as the
+    real simulator records it. In the screening that is B and E both low (about 7.8 deg)."""
+
+    def __call__(self, runs):
+        out = LAW(runs)
+        low = out["angle_of_repose_deg"] < 8.5
+        out["sides_read"] = np.where(low, 0.0, 8.0)
+        out.loc[low, "angle_of_repose_deg"] = 0.0
+        return out
+
+
+def test_screening_piles_too_low_to_read_are_named_and_the_screening_refitted_without_them(tmp_path):
+    from doe.executors import SerialExecutor
+
+    cfg = load_calibration_config("seed", overrides={"calibration": {"verification_replicates": 2}})
+    cfg.simulator = FlooredPile(**{f.name: getattr(cfg.simulator, f.name) for f in fields(cfg.simulator)})
+    with RunStore(tmp_path / "s.sqlite") as store:
+        out = run_calibration(cfg, store, SerialExecutor(), calibration="floor", log=_quiet)
+        n_low = int((out.screening.runs["sides_read"] == 0).sum())
+        assert n_low == 3  # the premise: B and E both at their low level in 3 of the 12 runs
+        note = next(n for n in out.notes if "screening piles were too low to read" in n)
+        assert note.startswith("3 of 12 screening piles")
+        placeholder = out.screening.effects.set_index("term")["effect"]
+        read = out.screening_read_effects.set_index("term")["effect"]
+        # the law's own effects over the screening ranges: B 80 x 0.08, E 100 x 0.04 (noise 0.2 deg)
+        assert read["B"] == pytest.approx(6.4, abs=0.5) and read["E"] == pytest.approx(4.0, abs=0.5)
+        assert placeholder["B"] > read["B"] + 2.0  # the 0 deg placeholders inflate both
+        assert read.drop(["B", "E"]).abs().max() < 0.6
+        assert "significant at 0.05: B, E" in note or "significant at 0.05: E, B" in note
+        assert store.table("floor", "screening_effects_read_piles")["term"].tolist() == read.index.tolist()
+        files = write_outputs(out, tmp_path / "out")
+        assert (tmp_path / "out" / "tables" / "screening_effects_read_piles.csv").exists(), files

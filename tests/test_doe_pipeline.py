@@ -8,7 +8,7 @@ import pytest
 from doe.anova import actual_coefficients
 from doe.executors import DaskExecutor, ProcessExecutor, SerialExecutor
 from doe.factors import Factor, factors_table
-from doe.pipeline import calibrate, optimum, refine_verification, response_surface, screening
+from doe.pipeline import calibrate, optimum, refine_verification, response_surface, screening, screening_effects_without
 from doe.synthetic import PolynomialLaw
 
 FACTORS = [Factor("mu_s", 0.4, 0.8), Factor("mu_r", 0.01, 0.09), Factor("e_pp", 0.3, 0.5),
@@ -162,3 +162,32 @@ def test_a_verification_within_tolerance_is_not_refined():
     assert len(out.rounds) == 1 and out.notes == [] and bool(out.table["within_tolerance"].iloc[0])
     with pytest.raises(ValueError, match="max_rounds"):
         refine_verification(rs, region, first, law, 28.5, _solve(region, 28.5), max_rounds=-1)
+
+
+def test_a_refit_without_placeholder_runs_recovers_the_planted_effects_they_distort():
+    # a noiseless linear law: the 12-run design's fit is exact, so any change is the placeholders'
+    law = PolynomialLaw.from_mapping(FACTORS, {"Intercept": 20.0, "mu_s": 3.0, "e_pp": -1.5}, noise_sd=0.0,
+                                     response="angle_deg")
+    s = screening(FACTORS, law, n_runs=12, seed=4, executor=SerialExecutor())
+    low_runs = s.runs.index[s.runs["mu_s"] == s.runs["mu_s"].min()]
+    # three low-mu_s piles "too low to read"; in this design the first three of them would alias e_pw
+    low = s.runs.index.isin([low_runs[0], low_runs[1], low_runs[3]])
+    by_seed = dict(zip(s.runs["seed"], np.where(low, 0.0, s.runs["angle_deg"])))
+
+    def placeholders(runs):  # the same piles, the low ones recorded as 0 deg
+        return pd.DataFrame({"angle_deg": [by_seed[k] for k in runs["seed"]]}, index=runs.index)
+
+    distorted = screening(FACTORS, placeholders, n_runs=12, seed=4, executor=SerialExecutor())
+    # three of the six low-level piles drop by about 17 deg: the coefficient (half the high-low
+    # difference of means) rises by about 3 x 17 / 12 = 4.3 deg
+    assert distorted.effects.set_index("term").loc["mu_s", "coefficient"] > 3.0 + 3.0
+    refit = screening_effects_without(distorted, FACTORS, pd.Series(low, index=s.runs.index), "angle_deg")
+    coef = refit.set_index("term")["coefficient"]
+    assert coef["mu_s"] == pytest.approx(3.0, abs=1e-9) and coef["e_pp"] == pytest.approx(-1.5, abs=1e-9)
+    assert coef.drop(["mu_s", "e_pp"]).abs().max() < 1e-9
+    # nothing to leave out, or too few runs left for six main effects: no refit
+    assert screening_effects_without(distorted, FACTORS, pd.Series(False, index=s.runs.index), "angle_deg") is None
+    most = pd.Series(np.arange(12) < 6, index=s.runs.index)
+    assert screening_effects_without(distorted, FACTORS, most, "angle_deg") is None
+    aliased = pd.Series(s.runs.index.isin(low_runs[:3]), index=s.runs.index)
+    assert screening_effects_without(distorted, FACTORS, aliased, "angle_deg") is None

@@ -33,7 +33,7 @@ import pandas as pd
 
 from dem.rigs.calibration import (COMPONENTS, PHYSICAL_LIMITS, CalibrationConfig, calibrated_card, calibrated_pairs,
                                   card_toml, load_calibration_config, parse_pair_parameter, range_flags, reread_snapshot,
-                                  table_record)
+                                  table_record, unread_piles)
 from dem.rigs.lifting_cylinder import LiftingCylinderGeometry
 from doe.anova import predict
 from doe.ascent import steepest_ascent_path
@@ -42,7 +42,7 @@ from doe.factors import as_factors
 from doe.inverse import Inversion
 from doe.paper import printed_anova
 from doe.pipeline import Ascent, RefinedVerification, ResponseSurface, Screening, Verification, ascent, optimum, \
-    refine_verification, response_surface, screening, surface_solver
+    refine_verification, response_surface, screening, screening_effects_without, surface_solver
 from doe.report import json_safe, records, text_table
 from doe.runstore import RunStore, code_version, run_key, utc_now
 
@@ -75,6 +75,7 @@ class CalibrationOutcome:
     flags: pd.DataFrame               # dem.rigs.calibration.range_flags
     comparison: pd.DataFrame          # ours vs the base card (the paper's final values) vs measured
     significance: pd.DataFrame        # our screening vs the paper's Table 9 (seed defaults)
+    screening_read_effects: pd.DataFrame | None  # the screening refitted on its read piles (None: all read)
     direction: str
     moving: list[str]                 # the factors the (first) path moved
     second_leg: Ascent | None         # the leg from the first path's closest step, where that fell short
@@ -254,6 +255,32 @@ def follow_second_leg(config: CalibrationConfig, effects: pd.DataFrame, first: A
     return leg, notes + leg_notes
 
 
+def unread_notes(config: CalibrationConfig, s: Screening, stages: dict[str, pd.DataFrame], response: str
+                 ) -> tuple[list[str], pd.DataFrame | None]:
+    """Notes on the piles too low to read, whose 0 deg placeholder the fits take as a measurement,
+    and the screening's effects refitted without them (None where every screening pile was read).
+    The placeholder keeps the procedure going; the notes say how much a result leans on it."""
+    notes = []
+    unread = unread_piles(s.runs, response)
+    refit = screening_effects_without(s, config.factor_table(), unread, response, config.options["alpha"])
+    if unread.any():
+        note = (f"{int(unread.sum())} of {len(unread)} screening piles were too low to read and count as 0 deg "
+                f"in the screening fit")
+        if refit is None:
+            note += "; the read piles cannot test every main effect without them (too few, or factors alias)"
+        else:
+            significant = refit.loc[refit["significant"], "term"].tolist()
+            largest = ", ".join(f"{r.term} {r.effect:+.1f} deg (p {r.p:.2g})" for r in refit.head(3).itertuples())
+            note += (f"; refitted on the {len(unread) - int(unread.sum())} read piles, significant at "
+                     f"{config.options['alpha']:g}: {', '.join(significant) or 'none'} (largest: {largest})")
+        notes.append(note)
+    for stage, runs in stages.items():
+        n = int(unread_piles(runs, response).sum()) if len(runs) else 0
+        if n:
+            notes.append(f"{n} of {len(runs)} {stage} piles were too low to read and count as 0 deg")
+    return notes, refit
+
+
 def _paper_significance(config: CalibrationConfig, effects: pd.DataFrame) -> pd.DataFrame:
     """Our screening beside the paper's Table 9 (only for the paper's Table 7 factors)."""
     ours = effects.set_index("term")
@@ -414,18 +441,29 @@ def run_calibration(config: CalibrationConfig, store: RunStore, executor=None, c
     comparison = flags[["name", "pair", "parameter", "role", "value", "measured_low", "measured_high", "status"]].copy()
     comparison["base_card_value"] = [config.paper_values.get(p, {}).get(q, np.nan)
                                      for p, q in zip(comparison["pair"], comparison["parameter"])]
+    stages = {"path": a.runs, "second-leg": leg.runs if leg is not None else pd.DataFrame(),
+              "response-surface": rs.runs,
+              "verification": pd.concat([r.runs for r in refined.rounds], ignore_index=True)}
+    low_notes, read_only_effects = unread_notes(config, s, stages, opts["response"])
+    for note in low_notes:
+        log(f"[{name}] {note}")
+    notes += low_notes
     significance = _paper_significance(config, s.effects)
     store_runs = store.runs(name + "/")
     run_wall = float(store_runs["wall_time_s"].sum()) if "wall_time_s" in store_runs.columns else float("nan")
     out = CalibrationOutcome(
         name=name, config=config, screening=s, ascent=a, surface=rs, optimum=opt, verification=v,
         refinement=refined, values=values,
-        roles=roles, flags=flags, comparison=comparison, significance=significance, direction=direction,
+        roles=roles, flags=flags, comparison=comparison, significance=significance,
+        screening_read_effects=read_only_effects, direction=direction,
         moving=list(a.region["name"]), second_leg=leg, surface_region=region, surface_held=held, notes=notes,
         wall_time_s=time.perf_counter() - start, run_wall_time_s=run_wall, new_runs=store.count() - before,
         store_path=str(store.path))
-    for n_, t in {"flags": flags, "comparison": comparison, "significance": significance,
-                  "surface_region": region, "held": held, "notes": pd.DataFrame({"note": notes})}.items():
+    tables = {"flags": flags, "comparison": comparison, "significance": significance,
+              "surface_region": region, "held": held, "notes": pd.DataFrame({"note": notes})}
+    if read_only_effects is not None:
+        tables["screening_effects_read_piles"] = read_only_effects
+    for n_, t in tables.items():
         store.put_table(name, n_, t)
     return out
 
@@ -472,8 +510,10 @@ def _stage_tables(outcome: CalibrationOutcome) -> dict[str, pd.DataFrame]:
                   for k, r in enumerate(outcome.refinement.rounds, start=1)}
     refinement |= {f"surface_refit{k}_reduced_actual_coefficients": refit.reduced_actual_coefficients
                    for k, refit in enumerate(outcome.refinement.refits, start=2)}
+    read = {} if outcome.screening_read_effects is None else {
+        "screening_effects_read_piles": outcome.screening_read_effects}
     return {"factors": factors, "screening_runs": s.runs, "screening_anova": s.anova,
-            "screening_statistics": s.statistics, "screening_effects": s.effects, "ascent_runs": a.runs,
+            "screening_statistics": s.statistics, "screening_effects": s.effects, **read, "ascent_runs": a.runs,
             "ascent_path": a.path, **second, "surface_region": outcome.surface_region, "held": outcome.surface_held,
             "surface_runs": rs.runs,
             "surface_anova": rs.anova, "surface_statistics": rs.statistics,

@@ -285,6 +285,17 @@ def pile_responses(pile: PileAngle) -> dict[str, float]:
     }
 
 
+def unread_piles(runs: pd.DataFrame, response: str) -> pd.Series:
+    """True where a pile could not be read and its `response` is the 0 deg placeholder
+    `PileSimulator.__call__` records: no side read (the flank reading) or a pile under the
+    chord's height floor (the chord). Such a 0 is a bound (the pile is low), not a measurement."""
+    if response == "angle_of_repose_deg" and "sides_read" in runs.columns:
+        return pd.to_numeric(runs["sides_read"], errors="coerce").eq(0)
+    if response in ("angle_of_repose_deg", "chord_angle_deg", "cone_angle_deg"):
+        return pd.to_numeric(runs[response], errors="coerce").eq(0.0)
+    return pd.Series(False, index=runs.index)  # heights, widths: every pile has one
+
+
 # Geometry fields added after run stores were written, with the value that gives the piles the
 # stores hold: left out of a fingerprint at that value, so those stores stay valid.
 _GEOMETRY_ADDED = {"lay_flat": False, "fill_packing": "lattice"}
