@@ -34,6 +34,11 @@ def nothing_runs(monkeypatch):
     (["calibrate", "--component", "seed", "--store", "{tmp}/s.sqlite", "--out", "{tmp}/file.txt/out"],
      "cannot use {tmp}/file.txt/out"),
     (["diagnose", "{tmp}/missing.csv"], "cannot use {tmp}/missing.csv: No such file or directory"),
+    (["calibrate", "--component", "seed", "--geometry", "lay_flat=yes", "--dry-run"],
+     "--geometry lay_flat=yes: write true or false"),
+    (["calibrate", "--component", "seed", "--geometry", "fill_top_m=high", "--dry-run"],
+     "--geometry fill_top_m=high: not a number"),
+    (["calibrate", "--component", "seed", "--geometry", "fill_packing=loose", "--dry-run"], "fill_packing"),
 ])
 def test_bad_input_is_refused_with_a_message_before_anything_runs(argv, says, tmp_path, capsys, nothing_runs):
     (tmp_path / "file.txt").write_text("a file where a folder is asked for")
@@ -54,3 +59,14 @@ def test_a_pile_whose_snapshot_cannot_be_written_still_prints_its_result(tmp_pat
     result = json.loads(out)
     assert result["n_particles"] == 40 and result["steps"] > 0
     assert f"cannot use {target}: No space left on device" in err
+
+
+def test_geometry_switches_and_choices_reach_the_rig_as_written(capsys):
+    # --geometry parsed every value as a number, so fill_packing=random could not be asked for
+    assert main(["calibrate", "--component", "seed", "--geometry", "fill_packing=random", "--geometry",
+                 "fill_top_m=0.08", "--rolling", "edem-hold", "--dry-run", "--json"]) == 0
+    setup = json.loads(capsys.readouterr().out)["simulator"]
+    assert setup["geometry"]["fill_packing"] == "random" and setup["geometry"]["fill_top_m"] == 0.08
+    assert setup["rolling"] == "edem-hold"
+    assert main(["calibrate", "--component", "stalk", "--geometry", "lay_flat=false", "--dry-run", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["simulator"]["geometry"].get("lay_flat", False) is False

@@ -891,7 +891,7 @@ def add_arguments(parser) -> None:
                         help="fix a pair parameter that is not a factor (repeatable)")
     parser.add_argument("--geometry", action="append", default=[], metavar="FIELD=VALUE",
                         help="rig geometry in SI, e.g. cylinder_inner_diameter_m=0.02 (LiftingCylinderGeometry fields)")
-    parser.add_argument("--rolling", help="rolling-resistance model (edem, relative, epsd, off)")
+    parser.add_argument("--rolling", help="rolling-resistance model (edem, edem-hold, relative, epsd, off)")
     parser.add_argument("--force-velocity", help="the velocity the damping and rolling terms see: predicted "
                                                  "(default) or half-step (dem/contact.py)")
     parser.add_argument("--alpha", type=float, help="significance level (default 0.05)")
@@ -913,6 +913,25 @@ def _pairs(items: list[str], what: str) -> list[tuple[str, str]]:
         k, v = item.split("=", 1)
         out.append((k.strip(), v.strip()))
     return out
+
+
+def geometry_value(field: str, text: str):
+    """A `--geometry FIELD=VALUE` value as the field's type: a switch (lay_flat) from true/false,
+    a choice (fill_packing) as written, every other field a number in SI units."""
+    default = getattr(LiftingCylinderGeometry(), field, None)
+    if field not in LiftingCylinderGeometry.__dataclass_fields__:
+        known = ", ".join(sorted(LiftingCylinderGeometry.__dataclass_fields__))
+        raise ValueError(f"--geometry {field}: unknown field; known: {known}")
+    if isinstance(default, bool):
+        if text.lower() not in ("true", "false"):
+            raise ValueError(f"--geometry {field}={text}: write true or false")
+        return text.lower() == "true"
+    if isinstance(default, str):
+        return text
+    try:
+        return float(text)
+    except ValueError:
+        raise ValueError(f"--geometry {field}={text}: not a number (SI units, e.g. {field}={default})") from None
 
 
 def overrides_from_args(args) -> dict:
@@ -954,13 +973,7 @@ def overrides_from_args(args) -> dict:
     if args.assignments:
         out["fixed"] = {k: float(v) for k, v in _pairs(args.assignments, "--set")}
     if args.geometry:
-        known = set(LiftingCylinderGeometry.__dataclass_fields__)
-        geometry = {}
-        for k, v in _pairs(args.geometry, "--geometry"):
-            if k not in known:
-                raise ValueError(f"--geometry {k}: unknown field; known: {', '.join(sorted(known))}")
-            geometry[k] = float(v)
-        out["geometry"] = geometry
+        out["geometry"] = {k: geometry_value(k, v) for k, v in _pairs(args.geometry, "--geometry")}
     return out
 
 
