@@ -264,20 +264,22 @@ def unread_notes(config: CalibrationConfig, s: Screening, stages: dict[str, pd.D
     unread = unread_piles(s.runs, response)
     refit = screening_effects_without(s, config.factor_table(), unread, response, config.options["alpha"])
     if unread.any():
-        note = (f"{int(unread.sum())} of {len(unread)} screening piles were too low to read and count as 0 deg "
-                f"in the screening fit")
+        k = int(unread.sum())
+        note = (f"{k} of {len(unread)} screening piles {'was' if k == 1 else 'were'} too low to read and count "
+                f"as 0 deg in the screening fit")
         if refit is None:
             note += "; the read piles cannot test every main effect without them (too few, or factors alias)"
         else:
             significant = refit.loc[refit["significant"], "term"].tolist()
             largest = ", ".join(f"{r.term} {r.effect:+.1f} deg (p {r.p:.2g})" for r in refit.head(3).itertuples())
-            note += (f"; refitted on the {len(unread) - int(unread.sum())} read piles, significant at "
+            note += (f"; refitted on the {len(unread) - k} read piles, significant at "
                      f"{config.options['alpha']:g}: {', '.join(significant) or 'none'} (largest: {largest})")
         notes.append(note)
     for stage, runs in stages.items():
         n = int(unread_piles(runs, response).sum()) if len(runs) else 0
         if n:
-            notes.append(f"{n} of {len(runs)} {stage} piles were too low to read and count as 0 deg")
+            notes.append(f"{n} of {len(runs)} {stage} piles {'was' if n == 1 else 'were'} too low to read and "
+                         "count as 0 deg")
     return notes, refit
 
 
