@@ -403,6 +403,20 @@ def test_the_force_velocity_is_its_own_rig_and_its_card_says_so(tmp_path):
     card.write_text(Path(DEFAULT_MATERIAL_CARD).read_text() + '\n[calibration]\nforce_velocity = "half-step"\n')
     assert card_force_velocity(card) == "half-step"
     assert card_force_velocity(DEFAULT_MATERIAL_CARD) == "predicted"
+
+
+def test_a_pile_from_a_calibrated_card_runs_the_rolling_model_it_was_calibrated_with(tmp_path):
+    # the pile command used 'edem' whatever the card said: a card calibrated under edem-hold
+    # would have been run under another torque law, with no message
+    from app.cli import build_parser
+    from app.commands.pile import contact_model_from_args
+
+    card = tmp_path / "card.toml"
+    card.write_text(Path(DEFAULT_MATERIAL_CARD).read_text() + '\n[calibration]\nrolling = "edem-hold"\n')
+    parse = build_parser().parse_args
+    assert contact_model_from_args(parse(["pile", "--material", str(card)])).rolling == "edem-hold"
+    assert contact_model_from_args(parse(["pile", "--material", str(card), "--rolling", "epsd"])).rolling == "epsd"
+    assert contact_model_from_args(parse(["pile"])).rolling == "edem"  # the plain card: the engine's default
     with pytest.raises(ValueError, match="force velocity 'implicit' unknown"):
         load_calibration_config("seed", overrides={"calibration": {"force_velocity": "implicit"}})
 

@@ -75,7 +75,7 @@ def run(args) -> int:
         out = {"n": result.n_particles, "steps": result.steps, "threads": threads, "sim_time_s": result.sim_time_s,
                "wall_time_s": result.wall_time_s, "setup_s": setup,
                "particle_steps_per_s": result.n_particles * result.steps / result.wall_time_s,
-               "angle_of_repose_deg": result.angle_of_repose_deg, "rolling_model": args.rolling}
+               "angle_of_repose_deg": result.angle_of_repose_deg, "rolling_model": model.rolling}
     if args.json:
         print(json.dumps(out, indent=2))
     else:

@@ -18,7 +18,8 @@ def add_material_arguments(parser) -> None:
     parser.add_argument("--contact-set", default="calibrated", help="table of pair parameters in the card (default: calibrated)")
     parser.add_argument("--set", dest="assignments", action="append", default=[], metavar="PAIR.PARAM=VALUE",
                         help="override a pair parameter, e.g. seed-steel.rolling_friction=0.09 (repeatable)")
-    parser.add_argument("--rolling", choices=list(ROLLING_MODELS), default="edem", help="rolling-resistance model")
+    parser.add_argument("--rolling", choices=list(ROLLING_MODELS), default=None,
+                        help="rolling-resistance model; default: the card's [calibration] rolling, else 'edem'")
     parser.add_argument("--force-velocity", choices=list(FORCE_VELOCITIES), default=None,
                         help="the velocity the damping and rolling terms see (dem/contact.py); default: the card's "
                              "[calibration] force_velocity, else 'predicted'")
@@ -88,9 +89,16 @@ def card_force_velocity(card_path) -> str:
     return str(load_card_table(card_path).get("calibration", {}).get("force_velocity", ContactModel().force_velocity))
 
 
+def card_rolling(card_path) -> str:
+    """The rolling model a card written by `reposelab calibrate` was calibrated with; the engine's
+    default for other cards. A calibrated rolling friction means nothing under another model."""
+    return str(load_card_table(card_path).get("calibration", {}).get("rolling", ContactModel().rolling))
+
+
 def contact_model_from_args(args) -> ContactModel:
     force_velocity = card_force_velocity(args.material) if args.force_velocity is None else args.force_velocity
-    return ContactModel(rolling=args.rolling, force_velocity=force_velocity)
+    rolling = card_rolling(args.material) if args.rolling is None else args.rolling
+    return ContactModel(rolling=rolling, force_velocity=force_velocity)
 
 
 def card_fill_packing(card_path) -> str:
