@@ -920,10 +920,10 @@ def _pairs(items: list[str], what: str) -> list[tuple[str, str]]:
 def geometry_value(field: str, text: str):
     """A `--geometry FIELD=VALUE` value as the field's type: a switch (lay_flat) from true/false,
     a choice (fill_packing) as written, every other field a number in SI units."""
-    default = getattr(LiftingCylinderGeometry(), field, None)
     if field not in LiftingCylinderGeometry.__dataclass_fields__:
         known = ", ".join(sorted(LiftingCylinderGeometry.__dataclass_fields__))
         raise ValueError(f"--geometry {field}: unknown field; known: {known}")
+    default = getattr(LiftingCylinderGeometry(), field)
     if isinstance(default, bool):
         if text.lower() not in ("true", "false"):
             raise ValueError(f"--geometry {field}={text}: write true or false")
