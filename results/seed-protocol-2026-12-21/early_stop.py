@@ -2,7 +2,7 @@
 cylinder has cleared the pile would change.
 
 One run per seed with the shipped protocol (fill 0.4 s, lift 50 mm at 0.05 m/s, rest until the
-kinetic-energy ratio < 1e-4). An observer every 0.01 s records the kinetic-energy ratio, and
+kinetic-energy ratio < 1e-4), with the card's rolling model, timestep, force velocity and fill. An observer every 0.01 s records the kinetic-energy ratio, and
 copies the pile at the first moment the cylinder's bottom edge is above every particle and the
 ratio is below 1e-4 (what `lift_until_clear=True` would stop at, to within one 0.01 s chunk).
 Both piles are read with the same reader. Up to that moment the two protocols are the same
@@ -28,7 +28,8 @@ def main(card, seeds):
     radius = float(table["shape"]["seed"]["model_radius_m"]["value"])
     geometry = LiftingCylinderGeometry(fill_packing=calib.get("geometry", {}).get("fill_packing", "lattice"))
     for seed in seeds:
-        test = LiftingCylinderTest(materials, ContactModel(rolling="edem", force_velocity=force_velocity),
+        test = LiftingCylinderTest(materials, ContactModel(rolling=calib.get("rolling", "edem"),
+                                                           force_velocity=force_velocity),
                                    n_particles=3000, seed=seed, radius_m=radius, dt_fraction=dt_fraction, geometry=geometry)
         sim = test.sim
         every = max(1, int(0.01 / sim.dt))
