@@ -27,7 +27,7 @@ from doe.inverse import Inversion, invert
 from doe.plackett_burman import GENERATOR_ROWS, plackett_burman
 from doe.runner import Simulate, run_seed, run_table
 from doe.runstore import RunStore
-from doe.terms import main_effect_terms, quadratic_terms
+from doe.terms import main_effect_terms, model_matrix, quadratic_terms
 
 
 @dataclass(frozen=True)
@@ -172,10 +172,11 @@ def screening_effects_without(screening: Screening, factors, leave_out: pd.Serie
     fs = as_factors(factors)
     names = [f.name for f in fs]
     coded = to_coded(screening.runs[keep], fs)
-    X = np.column_stack([np.ones(int(keep.sum()))] + [coded[n].to_numpy(float) for n in names])
+    terms = main_effect_terms(names)
+    X = model_matrix(coded, terms).to_numpy(float)
     if len(X) - X.shape[1] < 1 or np.linalg.matrix_rank(X) < X.shape[1]:
-        return None
-    fit = fit_model(coded, response, main_effect_terms(names), factors=fs, replicate_columns=names)
+        return None  # fit_model would refuse it; here that is an answer, not an error
+    fit = fit_model(coded, response, terms, factors=fs, replicate_columns=names)
     return standardized_effects(fit, alpha)
 
 

@@ -77,22 +77,27 @@ def seed_radius_m(card_path) -> float:
     return float(load_card_table(card_path)["shape"]["seed"]["model_radius_m"]["value"])
 
 
+def _calibrated_with(card_path, key: str, default):
+    """A setting from the card's [calibration] table (written by `reposelab calibrate`), else `default`."""
+    return load_card_table(card_path).get("calibration", {}).get(key, default)
+
+
 def card_dt_fraction(card_path) -> float:
     """The timestep a card written by `reposelab calibrate` was calibrated at; DEFAULT_DT_FRACTION
     for other cards. Its values hold at that step only: EDEM's rolling torque creeps with dt."""
-    return float(load_card_table(card_path).get("calibration", {}).get("dt_fraction", DEFAULT_DT_FRACTION))
+    return float(_calibrated_with(card_path, "dt_fraction", DEFAULT_DT_FRACTION))
 
 
 def card_force_velocity(card_path) -> str:
     """The force velocity a card written by `reposelab calibrate` was calibrated with; the
     engine's default for other cards (its values hold with that integrator, as with the step)."""
-    return str(load_card_table(card_path).get("calibration", {}).get("force_velocity", ContactModel().force_velocity))
+    return str(_calibrated_with(card_path, "force_velocity", ContactModel().force_velocity))
 
 
 def card_rolling(card_path) -> str:
     """The rolling model a card written by `reposelab calibrate` was calibrated with; the engine's
     default for other cards. A calibrated rolling friction means nothing under another model."""
-    return str(load_card_table(card_path).get("calibration", {}).get("rolling", ContactModel().rolling))
+    return str(_calibrated_with(card_path, "rolling", ContactModel().rolling))
 
 
 def contact_model_from_args(args) -> ContactModel:
@@ -104,7 +109,7 @@ def contact_model_from_args(args) -> ContactModel:
 def card_fill_packing(card_path) -> str:
     """The fill a card written by `reposelab calibrate` was calibrated with (its [calibration]
     geometry); the rig's default for other cards. The fill moves the angle (README, "The fill")."""
-    geometry = load_card_table(card_path).get("calibration", {}).get("geometry", {})
+    geometry = _calibrated_with(card_path, "geometry", {})
     return str(geometry.get("fill_packing", LiftingCylinderGeometry().fill_packing))
 
 
