@@ -10,7 +10,7 @@ import pandas as pd
 import pytest
 
 from app.commands.calibrate import import_results, run_calibration, write_outputs
-from app.commands.pile import card_dt_fraction, card_fill_packing, card_force_velocity
+from dem.rigs.card_protocol import CardProtocol
 from dem.materials import DEFAULT_MATERIAL_CARD, load_card_table, load_material_card
 from dem.rigs.calibration import (PileSimulator, load_calibration_config, paper_table07, paper_table10_steps,
                                   range_flags)
@@ -178,10 +178,12 @@ def test_the_path_runs_past_the_screening_region_until_it_brackets_the_target(tm
     written = load_card_table(files["card"])["calibration"]
     assert written["verification"]["n"] == cfg.options["verification_replicates"]
     # `reposelab pile --material CARD` runs at the timestep the card was calibrated at
-    assert card_dt_fraction(files["card"]) == cfg.simulator.dt_fraction == 0.1
-    assert card_dt_fraction(DEFAULT_MATERIAL_CARD) == DEFAULT_DT_FRACTION
-    assert card_fill_packing(files["card"]) == card_fill_packing(DEFAULT_MATERIAL_CARD) == "lattice"
-    assert card_force_velocity(files["card"]) == cfg.simulator.force_velocity == "predicted"
+    protocol, plain = CardProtocol.of_path(files["card"]), CardProtocol.of_path(DEFAULT_MATERIAL_CARD)
+    assert protocol.calibrated and not plain.calibrated
+    assert protocol.dt_fraction == cfg.simulator.dt_fraction == 0.1
+    assert plain.dt_fraction == DEFAULT_DT_FRACTION
+    assert protocol.geometry == plain.geometry == cfg.simulator.geometry  # the lattice fill, the whole lift
+    assert protocol.force_velocity == cfg.simulator.force_velocity == "predicted"
     assert len(written["out_of_measured_range"]) == 2
     rounds = written["tables"]["verification_rounds"]  # one round: the first verification passed
     assert len(out.refinement.rounds) == 1 and rounds["columns"][0] == "round" and len(rounds["rows"]) == 1
@@ -387,7 +389,7 @@ def test_a_random_fill_is_its_own_rig_and_its_card_says_so(tmp_path):
     assert rand.settings() != lattice.settings()
     card = tmp_path / "card.toml"
     card.write_text(Path(DEFAULT_MATERIAL_CARD).read_text() + '\n[calibration.geometry]\nfill_packing = "random"\n')
-    assert card_fill_packing(card) == "random"
+    assert CardProtocol.of_path(card).geometry.fill_packing == "random"
     with pytest.raises(ValueError, match="fill_packing must be one of"):
         load_calibration_config("seed", overrides={"geometry": {"fill_packing": "poured"}})
 
@@ -401,8 +403,8 @@ def test_the_force_velocity_is_its_own_rig_and_its_card_says_so(tmp_path):
     assert half.fingerprint() != predicted.fingerprint()
     card = tmp_path / "card.toml"
     card.write_text(Path(DEFAULT_MATERIAL_CARD).read_text() + '\n[calibration]\nforce_velocity = "half-step"\n')
-    assert card_force_velocity(card) == "half-step"
-    assert card_force_velocity(DEFAULT_MATERIAL_CARD) == "predicted"
+    assert CardProtocol.of_path(card).force_velocity == "half-step"
+    assert CardProtocol.of_path(DEFAULT_MATERIAL_CARD).force_velocity == "predicted"
 
 
 def test_a_pile_from_a_calibrated_card_runs_the_rolling_model_it_was_calibrated_with(tmp_path):

@@ -214,10 +214,10 @@ def _angle_of_repose(spec, seed, size, component):
         rng = np.random.default_rng([seed, k])
         pour = seed_pour(spec, n, seed_radius_m(), rng)
         geometry = LiftingCylinderGeometry(cylinder_inner_diameter_m=diameter, lift_speed_m_s=speed, lift_height_m=0.0,
-                                           fill_time_s=run["fill_time_s"], rest_max_s=run["rest_max_s"])
+                                           fill_time_s=run["fill_time_s"], rest_max_s=run["rest_max_s"],
+                                           lift_until_clear=True)
         test = LiftingCylinderTest(spec.materials, spec.model, seed=seed, geometry=geometry, pour=pour,
-                                   dt_fraction=spec.dt_fraction(BULK_DT_FRACTION), air=spec.air,
-                                   lift_until_clear=True)
+                                   dt_fraction=spec.dt_fraction(BULK_DT_FRACTION), air=spec.air)
         result = test.run()
         pile = measure_pile_angle(result.positions_m, result.radii_m, bin_m=test.particle_diameter_m, n_sides=8,
                                   toe_height_diameters=AOR_TOE_DIAMETERS)

@@ -26,7 +26,7 @@ import math
 import re
 import time
 import tomllib
-from dataclasses import asdict, dataclass, field, fields, replace
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Mapping
 
@@ -37,7 +37,8 @@ from dem.contact import ContactModel
 from dem.materials import (ASSETS_DIR, PAIR_PARAMETERS, MaterialSet, _PAIR_BOUNDS, load_card_table,
                            load_material_card, pair_key)
 from dem.measure import PileAngle, measure_pile_angle
-from dem.rigs.lifting_cylinder import DEFAULT_DT_FRACTION, LiftingCylinderGeometry, LiftingCylinderTest, Pour
+from dem.rigs.lifting_cylinder import (DEFAULT_DT_FRACTION, LiftingCylinderGeometry, LiftingCylinderTest, Pour,
+                                      geometry_from_table)
 from dem.simulation import SimulationDiverged, threads_for
 
 log = logging.getLogger(__name__)
@@ -298,7 +299,7 @@ def unread_piles(runs: pd.DataFrame, response: str) -> pd.Series:
 
 # Geometry fields added after run stores were written, with the value that gives the piles the
 # stores hold: left out of a fingerprint at that value, so those stores stay valid.
-_GEOMETRY_ADDED = {"lay_flat": False, "fill_packing": "lattice"}
+_GEOMETRY_ADDED = {"lay_flat": False, "fill_packing": "lattice", "lift_until_clear": False}
 
 
 def _fingerprinted_geometry(geometry: LiftingCylinderGeometry) -> dict:
@@ -685,14 +686,10 @@ def load_calibration_config(component: str, config_path: str | Path | None = Non
         raise ValueError("need n_steps >= 2, max_steps >= n_steps and extend_by >= 1")
 
     # the rig -------------------------------------------------------------------------------
-    geometry = LiftingCylinderGeometry()
-    gsec = {k: _plain(v) for k, v in raw.get("geometry", {}).items() if k != "source"}
-    known = {f.name for f in fields(LiftingCylinderGeometry)}
-    unknown = sorted(set(gsec) - known)
-    if unknown:
-        raise ValueError(f"[geometry] has unknown fields {unknown}; known: {sorted(known)}")
-    # a switch stays a bool and a choice a string (a float 1.0 would change the rig's fingerprint and its meaning)
-    geometry = replace(geometry, **{k: v if isinstance(v, (bool, str)) else float(v) for k, v in gsec.items()})
+    try:
+        geometry = geometry_from_table(raw.get("geometry", {}))
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"[geometry]: {err}") from None
     fixed = []
     for key, value in raw.get("fixed", {}).items():
         a, b, parameter = parse_pair_parameter(key)

@@ -14,8 +14,8 @@ from __future__ import annotations
 import math
 import time
 import types
-from dataclasses import asdict, dataclass, field
-from typing import Callable
+from dataclasses import asdict, dataclass, field, fields, replace
+from typing import Callable, Mapping
 
 import numpy as np
 
@@ -57,13 +57,19 @@ class LiftingCylinderGeometry:
     base_diameter_m: float = 0.0            # 0: an infinite plate; > 0: a fixed-base disc of this diameter
     lay_flat: bool = False                  # insert clumps lying (long axis horizontal), in layers one thickness apart
     fill_packing: str = "lattice"           # "lattice" (pack_cylinder) or "random" (random_pack_cylinder)
+    # end the lift as soon as the cylinder's bottom edge is above every particle (the material has
+    # run out, so lifting on changes nothing) instead of lifting the whole lift height
+    lift_until_clear: bool = False
 
     def validate(self) -> None:
         for name, value in asdict(self).items():
             if name == "fill_packing":
                 if value not in FILL_PACKINGS:
                     raise ValueError(f"fill_packing must be one of {FILL_PACKINGS}, got {value!r}")
-            elif not (value >= 0 and math.isfinite(value)):
+            elif name in _SWITCHES:
+                if not isinstance(value, bool):
+                    raise ValueError(f"geometry {name} = {value!r} must be true or false")
+            elif isinstance(value, (bool, str)) or not (value >= 0 and math.isfinite(value)):
                 raise ValueError(f"geometry {name} = {value} must be a finite number >= 0")
         if self.cylinder_inner_diameter_m <= 0 or self.cylinder_height_m <= 0 or self.lift_speed_m_s <= 0:
             raise ValueError("cylinder diameter, height and lift speed must be > 0")
@@ -76,6 +82,25 @@ class LiftingCylinderGeometry:
         if self.fill_top_m > self.cylinder_height_m + self.cylinder_gap_m:
             raise ValueError(f"fill top {self.fill_top_m} m is above the cylinder top "
                              f"{self.cylinder_height_m + self.cylinder_gap_m} m")
+
+
+_SWITCHES = ("lay_flat", "lift_until_clear")
+
+
+def geometry_from_table(table: Mapping) -> LiftingCylinderGeometry:
+    """A geometry from a TOML table of its fields (a calibration config's [geometry], a card's
+    [calibration.geometry]): {value = x, source = ...} entries read as x, a `source` key is
+    skipped, fields left out keep their defaults. Switches stay bools and choices strings (a
+    1.0 for a switch would change the rig's fingerprint), every other field becomes a float."""
+    known = {f.name for f in fields(LiftingCylinderGeometry)}
+    values = {k: v["value"] if isinstance(v, dict) and "value" in v else v for k, v in table.items() if k != "source"}
+    unknown = sorted(set(values) - known)
+    if unknown:
+        raise ValueError(f"geometry has unknown fields {unknown}; known: {sorted(known)}")
+    geometry = replace(LiftingCylinderGeometry(), **{k: v if isinstance(v, (bool, str)) else float(v)
+                                                     for k, v in values.items()})
+    geometry.validate()
+    return geometry
 
 
 @dataclass
@@ -350,14 +375,10 @@ class LiftingCylinderTest:
     def __init__(self, materials: MaterialSet, model: ContactModel = ContactModel(), n_particles: int = 4000,
                  seed: int = 0, component: str = "seed", radius_m: float | None = None, radius_sd_m: float = 0.0,
                  geometry: LiftingCylinderGeometry = LiftingCylinderGeometry(), dt_fraction: float = DEFAULT_DT_FRACTION,
-                 wall_material: str = "steel", pour: Pour | None = None, n_sides: int = 8, air=None,
-                 lift_until_clear: bool = False):
+                 wall_material: str = "steel", pour: Pour | None = None, n_sides: int = 8, air=None):
         """Seeds: n_particles spheres of radius_m (optionally spread by radius_sd_m) of `component`.
         Anything else (clusters, stalks, mixtures): a `pour` (see Pour.population).
-        air: still air around the test (a dem.effects.Air; None: vacuum, the paper's model).
-        lift_until_clear: end the lift as soon as the cylinder's bottom edge is above every
-        particle (the material has run out of it, so lifting further changes nothing) instead of
-        lifting the full lift height; it saves most of a slow lift."""
+        air: still air around the test (a dem.effects.Air; None: vacuum, the paper's model)."""
         geometry.validate()
         self.materials, self.model, self.geometry = materials, model, geometry
         self.seed = int(seed)
@@ -393,7 +414,6 @@ class LiftingCylinderTest:
             walls = [self.plate, self.cylinder]
         self.sim = Simulation(state, materials, model, walls=walls, dt_fraction=dt_fraction, bodies=bodies,
                               **({"air": air} if air is not None else {}))
-        self.lift_until_clear = bool(lift_until_clear)
         self.phase = "ready"
         self.phase_end_times: dict[str, float] = {}
 
@@ -427,7 +447,7 @@ class LiftingCylinderTest:
         lift_height = max(g.lift_height_m, float((sim.state.x[:, 2] + sim.state.radius).max()) + 0.002)
         sim.walls.set_velocity(1, (0.0, 0.0, g.lift_speed_m_s))
         clear = (lambda: float(sim.walls.geom[1, 2]) > float((sim.state.x[:, 2] + sim.state.radius).max())) \
-            if self.lift_until_clear else None
+            if g.lift_until_clear else None
         advance(lift_height / g.lift_speed_m_s, until=clear)
         sim.walls.set_velocity(1, (0.0, 0.0, 0.0))
         self.phase_end_times["lift"] = sim.time
