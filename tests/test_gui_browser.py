@@ -135,3 +135,23 @@ def test_a_calibration_pile_is_drawn_from_its_snapshot(lab, page, tmp_path):
     assert wait(drawn, 20), (before, shots)
     lab.rec_live.value = True
     lab.cal_pile_folder.value = ""
+
+
+def test_a_calibrated_card_loaded_in_the_browser_sets_its_protocol(lab, page, tmp_path):
+    # the card goes through the browser's own file chooser and viser's upload
+    from dem.materials import DEFAULT_MATERIAL_CARD
+    from tests.test_gui_server import restore_plain_card
+    from tests.test_gui_state import CALIBRATED_UNDER
+    card = tmp_path / "calibrated.toml"
+    card.write_text(DEFAULT_MATERIAL_CARD.read_text(encoding="utf-8") + CALIBRATED_UNDER, encoding="utf-8")
+    page.get_by_role("tab", name="Contacts").click()
+    page.get_by_text("Material card file").click()
+    try:
+        with page.expect_file_chooser() as chooser:
+            page.get_by_role("button", name="Load card (.toml)").click()
+        chooser.value.set_files(str(card))
+        assert wait(lambda: lab.contacts.protocol.calibrated, 30)
+        assert (lab.c_rolling.value, lab.pile_dt.value, lab.pile_clear.value) == ("edem-hold", 0.1, True)
+        page.get_by_text("calibrated under rolling edem-hold").first.wait_for(timeout=20_000)  # the tab says so
+    finally:
+        restore_plain_card(lab)

@@ -120,6 +120,39 @@ def test_the_force_velocity_dropdown_reaches_the_pile_and_the_dem_calibration(la
     assert lab.contacts.force_velocity == "predicted"
 
 
+def test_a_calibrated_card_sets_the_contact_model_and_the_pile_tab_to_its_protocol(lab):
+    from dem.materials import DEFAULT_MATERIAL_CARD
+    from tests.test_gui_state import CALIBRATED_UNDER
+    plain = DEFAULT_MATERIAL_CARD.read_bytes()
+    try:
+        upload(lab.c_upload, "calibrated.toml", plain + CALIBRATED_UNDER.encode())
+        kind, title, body = lab.messages[-1]
+        assert kind == "info" and "calibrated under rolling edem-hold" in body
+        assert (lab.c_rolling.value, lab.c_force_velocity.value) == ("edem-hold", "half-step")
+        assert (lab.pile_packing.value, lab.pile_clear.value, lab.pile_dt.value) == ("random", True, 0.1)
+        s = lab.pile_settings()
+        assert s.dt_fraction == 0.1 and s.geometry().lift_until_clear and s.geometry().cylinder_height_m == 0.088
+        assert lab.contacts.contact_model().rolling == "edem-hold"
+        lab.pile_dt.value = 0.15  # the user may still change it
+        assert lab.pile_settings().dt_fraction == 0.15
+        upload(lab.c_upload, "plain.toml", plain)  # a card without [calibration] leaves the user's choices
+        assert lab.c_rolling.value == "edem-hold" and lab.pile_settings().dt_fraction == 0.15
+        assert lab.pile_settings().geometry().cylinder_height_m == 0.09  # ... and the rest of the rig is the rig's own
+    finally:
+        restore_plain_card(lab)
+
+
+def restore_plain_card(lab):
+    """The shipped card from its file (an uploaded card has no file the DEM piles could read),
+    and the tab's defaults, for the tests after this one."""
+    from dem.materials import DEFAULT_MATERIAL_CARD
+    lab.contacts.load_card(DEFAULT_MATERIAL_CARD)
+    lab._sync_contacts_gui()
+    lab._show_card_protocol()
+    lab.c_rolling.value, lab.c_force_velocity.value = "edem", "predicted"
+    lab.pile_packing.value, lab.pile_clear.value, lab.pile_dt.value = "lattice", False, 0.2
+
+
 def test_recording_upload_replays(lab):
     assert lab.recording is not None
     data = lab.recording.to_bytes()

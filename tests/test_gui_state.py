@@ -22,7 +22,7 @@ from app.gui.engine import PileRecording, PileRunner, PileSettings, generatrices
 from app.gui.particles import MAX_MESH_BYTES, ParticlesModel
 from app.gui.tables import markdown_table, pareto_html
 from dem.contact import P_BETA, P_MU_R, P_MU_S, damping_ratio_from_restitution
-from dem.materials import PAIR_PARAMETERS, load_card_table
+from dem.materials import DEFAULT_MATERIAL_CARD, PAIR_PARAMETERS, load_card_table
 from doe.synthetic import PolynomialLaw
 
 SMALL = PileSettings(n_particles=120, fill_time_s=0.03, lift_speed_m_s=0.5, rest_max_s=0.02)
@@ -413,3 +413,32 @@ def test_a_stage_lists_the_piles_it_has_snapshots_of(tmp_path):
     assert snap.seed == 7 and snap.values == {"A": 0.5} and len(snap.radii_m) == len(x)
     assert snap.pile.chord_angle_deg == pytest.approx(25.0, abs=3.0)  # read again as it was written
     assert "pile seed 7" in pile_summary(snap) and "chord" in pile_summary(snap)
+
+
+CALIBRATED_UNDER = ('\n[calibration]\nrolling = "edem-hold"\nforce_velocity = "half-step"\ndt_fraction = 0.1\n'
+                    '[calibration.geometry]\nfill_packing = "random"\nlift_until_clear = true\ncylinder_height_m = 0.088\n')
+
+
+def test_a_calibrated_card_brings_the_protocol_it_was_calibrated_under(tmp_path):
+    # the GUI ran a calibrated card under its own dropdowns: a card calibrated under edem-hold at
+    # 0.1 T_R ran under edem at 0.2 T_R, where its rolling friction means another pile
+    card = tmp_path / "calibrated.toml"
+    card.write_text(DEFAULT_MATERIAL_CARD.read_text(encoding="utf-8") + CALIBRATED_UNDER, encoding="utf-8")
+    c = ContactsModel(card)
+    assert c.protocol.calibrated and (c.rolling, c.force_velocity) == ("edem-hold", "half-step")
+    s = PileSettings.under(c.protocol, n_particles=500)
+    g = s.geometry()
+    assert s.dt_fraction == 0.1 and s.n_particles == 500
+    assert g.fill_packing == "random" and g.lift_until_clear and g.cylinder_height_m == 0.088
+    assert ContactsModel(card, rolling="epsd").rolling == "epsd"  # a caller's explicit choice wins
+    # a card without [calibration] keeps what the user chose
+    c.set_rolling("relative")
+    c.load_card(DEFAULT_MATERIAL_CARD)
+    assert not c.protocol.calibrated and c.rolling == "relative" and c.force_velocity == "half-step"
+    # a [calibration] that cannot run is refused, naming the file, and replaces nothing
+    bad = DEFAULT_MATERIAL_CARD.read_text(encoding="utf-8") + '\n[calibration]\nrolling = "sticky"\n'
+    c.set_value("seed", "seed", "static_friction", 0.66)
+    with pytest.raises(ValueError, match="bad.toml: its \\[calibration\\] table cannot be run.*sticky"):
+        c.load_card_bytes("bad.toml", bad.encode())
+    assert c.value("seed", "seed", "static_friction") == 0.66 and c.rolling == "relative"
+    assert c.card_path == DEFAULT_MATERIAL_CARD

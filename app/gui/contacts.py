@@ -17,6 +17,7 @@ import numpy as np
 from app.gui import cardfile
 from dem.contact import ContactModel, build_pair_table
 from dem.materials import DEFAULT_MATERIAL_CARD, PAIR_PARAMETERS, MaterialSet, load_card_table, load_material_card, pair_key
+from dem.rigs.card_protocol import CardProtocol
 
 PRESETS = ("paper calibrated set", "measured midpoints")
 MAX_CARD_BYTES = 256 * 1024
@@ -49,13 +50,18 @@ class PairRow:
 
 class ContactsModel:
     """The material set the lab uses now, the card it came from, the rolling model and the
-    force velocity."""
+    force velocity. A card written by `reposelab calibrate` brings the protocol it was
+    calibrated under (`protocol`): its rolling model and force velocity replace the current
+    ones, and the Pile tab takes its timestep and geometry; a card without one leaves them."""
 
     def __init__(self, card_path: str | Path = DEFAULT_MATERIAL_CARD, contact_set: str = "calibrated",
-                 rolling: str = ContactModel.rolling, force_velocity: str = ContactModel.force_velocity):
+                 rolling: str | None = None, force_velocity: str | None = None):
         self.listeners: list[Callable[["ContactsModel"], None]] = []
+        self._model = ContactModel()
         self._load(Path(card_path), contact_set)
-        self._model = ContactModel(rolling=rolling, force_velocity=force_velocity)  # refuses unknown choices
+        # an explicit choice wins over the card's (ContactModel refuses unknown ones)
+        self._model = ContactModel(rolling=rolling or self._model.rolling,
+                                   force_velocity=force_velocity or self._model.force_velocity)
 
     @property
     def rolling(self) -> str:
@@ -66,12 +72,16 @@ class ContactsModel:
         return self._model.force_velocity
 
     # ---- loading -------------------------------------------------------------------------
-    def _load(self, path: Path, contact_set: str) -> None:
+    def _load(self, path: Path, contact_set: str, name: str | None = None) -> None:
+        """Read everything first, then replace: a card that fails anywhere replaces nothing."""
         materials = load_material_card(path, contact_set)
         card = load_card_table(path)
-        self.card_path, self.contact_set = path, contact_set
-        self.card, self.materials = card, materials
-        self._calibrated = load_material_card(path, "calibrated") if "calibrated" in card else materials
+        calibrated = load_material_card(path, "calibrated") if "calibrated" in card else materials
+        protocol = CardProtocol.of_card(card, where=name or str(path))
+        self.card_path, self.contact_set = Path(name or path), contact_set
+        self.card, self.materials, self._calibrated, self.protocol = card, materials, calibrated, protocol
+        if protocol.calibrated:
+            self._model = protocol.contact_model()
 
     def load_card(self, path: str | Path, contact_set: str = "calibrated") -> None:
         """Replace the set with a card file; on any error the current set stays."""
@@ -90,11 +100,7 @@ class ContactsModel:
         with tempfile.TemporaryDirectory() as d:
             p = Path(d) / "card.toml"
             p.write_bytes(content)
-            materials = load_material_card(p, contact_set)
-            card = load_card_table(p)
-            calibrated = load_material_card(p, "calibrated") if "calibrated" in card else materials
-        self.card_path, self.contact_set = Path(name), contact_set
-        self.card, self.materials, self._calibrated = card, materials, calibrated
+            self._load(p, contact_set, name=name)
         self._changed()
 
     # ---- reading -------------------------------------------------------------------------

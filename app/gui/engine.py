@@ -27,7 +27,7 @@ from app.gui.browser import wait_until
 from app.gui.engine_host import Frame, RunSpec, make_host
 from dem.contact import ContactModel
 from dem.materials import MaterialSet
-from dem.rigs.lifting_cylinder import LiftingCylinderGeometry, PileResult, Pour
+from dem.rigs.lifting_cylinder import DEFAULT_DT_FRACTION, LiftingCylinderGeometry, PileResult, Pour
 
 STATES = ("idle", "running", "paused", "done", "stopped", "error")
 MAX_RECORDING_BYTES = 64 * 1024 * 1024
@@ -45,16 +45,30 @@ class PileSettings:
     lift_speed_m_s: float = LiftingCylinderGeometry.lift_speed_m_s
     lift_height_mm: float = LiftingCylinderGeometry.lift_height_m * 1e3
     rest_max_s: float = LiftingCylinderGeometry.rest_max_s
-    dt_fraction: float = 0.2
+    dt_fraction: float = DEFAULT_DT_FRACTION
     cylinder_diameter_mm: float = LiftingCylinderGeometry.cylinder_inner_diameter_m * 1e3
     fill_packing: str = LiftingCylinderGeometry.fill_packing
+    lift_until_clear: bool = LiftingCylinderGeometry.lift_until_clear
     threads: int | None = None   # numba threads of the engine; None: dem's choice (serial for small piles)
+    # the fields the tab does not set (cylinder height, fill region, ...): a calibrated card's
+    base_geometry: LiftingCylinderGeometry = LiftingCylinderGeometry()
 
     def geometry(self) -> LiftingCylinderGeometry:
-        return replace(LiftingCylinderGeometry(), cylinder_inner_diameter_m=float(self.cylinder_diameter_mm) * 1e-3,
+        return replace(self.base_geometry, cylinder_inner_diameter_m=float(self.cylinder_diameter_mm) * 1e-3,
                        fill_time_s=float(self.fill_time_s),
                        lift_speed_m_s=float(self.lift_speed_m_s), lift_height_m=float(self.lift_height_mm) * 1e-3,
-                       rest_max_s=float(self.rest_max_s), fill_packing=str(self.fill_packing))
+                       rest_max_s=float(self.rest_max_s), fill_packing=str(self.fill_packing),
+                       lift_until_clear=bool(self.lift_until_clear))
+
+    @classmethod
+    def under(cls, protocol, **settings) -> "PileSettings":
+        """Settings that run a card's calibration protocol (dem.rigs.card_protocol.CardProtocol)."""
+        g = protocol.geometry
+        return cls(**{**dict(dt_fraction=protocol.dt_fraction, cylinder_diameter_mm=g.cylinder_inner_diameter_m * 1e3,
+                             fill_time_s=g.fill_time_s, lift_speed_m_s=g.lift_speed_m_s,
+                             lift_height_mm=g.lift_height_m * 1e3, rest_max_s=g.rest_max_s,
+                             fill_packing=g.fill_packing, lift_until_clear=g.lift_until_clear, base_geometry=g),
+                      **settings})
 
     def validate(self) -> None:
         if not (10 <= int(self.n_particles) <= 200_000):

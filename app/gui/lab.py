@@ -18,6 +18,7 @@ import tempfile
 import threading
 import time
 import traceback
+from dataclasses import replace
 from pathlib import Path
 from typing import Callable
 
@@ -398,8 +399,10 @@ class ReposeLab:
                 self.c_force_velocity.value = self.contacts.force_velocity
         finally:
             self._syncing = False
-        self.c_summary.content = (f"Card: `{Path(self.contacts.card_path).name}` · measured ranges from the paper's "
-                                  "Tables 2–5 beside each value (slider marks)")
+        protocol = self.contacts.protocol
+        under = f" · calibrated under {protocol.describe()}" if protocol.calibrated else ""
+        self.c_summary.content = (f"Card: `{Path(self.contacts.card_path).name}`{under} · measured ranges from the "
+                                  "paper's Tables 2–5 beside each value (slider marks)")
 
     def _on_contact_choice(self, event, title: str, dropdown, apply) -> None:
         """A Contacts-tab dropdown of the contact model (rolling model, force velocity)."""
@@ -414,8 +417,12 @@ class ReposeLab:
         f = self.c_upload.value
         self.contacts.load_card_bytes(f.name, f.content)
         self._sync_contacts_gui()
-        self.notify("Material card loaded", f"{f.name}: {len(self.contacts.materials.pairs)} pairs", event.client,
-                    kind="info")
+        self._show_card_protocol()
+        protocol = self.contacts.protocol
+        under = (f"; calibrated under {protocol.describe()}: set here and in the Pile tab" if protocol.calibrated
+                 else "")
+        self.notify("Material card loaded", f"{f.name}: {len(self.contacts.materials.pairs)} pairs{under}",
+                    event.client, kind="info")
 
     def _on_contacts_changed(self, contacts: ContactsModel) -> None:
         """Listener: a running pile takes new pair parameters between chunks (no recompile)."""
@@ -443,6 +450,14 @@ class ReposeLab:
             self.pile_packing = g.add_dropdown("Fill", FILL_PACKINGS, initial_value=s.fill_packing,
                                                hint="where the seeds start: 'lattice' stacks them, and with "
                                                     "rotation held (edem-hold) the stacks stand; 'random' does not")
+            self.pile_clear = g.add_checkbox("End the lift once clear", s.lift_until_clear,
+                                             hint="stop lifting once the cylinder has cleared every particle "
+                                                  "(lifting on changes nothing); off: the whole lift height")
+            self.pile_dt = g.add_number("Timestep (× Rayleigh time)", s.dt_fraction, min=0.01, max=0.5, step=0.01,
+                                        hint="EDEM's rolling torque creeps with the step: a calibrated card's "
+                                             "values hold at the step it names")
+        self._pile_base = s
+        self._show_card_protocol()
         self.pile_run = g.add_button("Run", icon=viser.Icon.PLAYER_PLAY, color="green")
         self.pile_run.on_click(self._guard("start the pile run", self._on_run))
         self.pile_pause = g.add_button("Pause", icon=viser.Icon.PLAYER_PAUSE)
@@ -473,11 +488,28 @@ class ReposeLab:
             self.rec_info = g.add_markdown("")
 
     def pile_settings(self) -> PileSettings:
-        return PileSettings(n_particles=int(self.pile_n.value), seed=int(self.pile_seed.value),
-                            fill_time_s=float(self.pile_fill.value), lift_speed_m_s=float(self.pile_lift.value),
-                            rest_max_s=float(self.pile_rest.value), radius_sd_mm=float(self.pile_sd.value),
-                            cylinder_diameter_mm=float(self.pile_dia.value), fill_packing=str(self.pile_packing.value),
-                            threads=int(self.pile_threads.value) or lab_engine_threads())
+        return replace(self._pile_base, n_particles=int(self.pile_n.value), seed=int(self.pile_seed.value),
+                       fill_time_s=float(self.pile_fill.value), lift_speed_m_s=float(self.pile_lift.value),
+                       rest_max_s=float(self.pile_rest.value), radius_sd_mm=float(self.pile_sd.value),
+                       cylinder_diameter_mm=float(self.pile_dia.value), fill_packing=str(self.pile_packing.value),
+                       lift_until_clear=bool(self.pile_clear.value), dt_fraction=float(self.pile_dt.value),
+                       threads=int(self.pile_threads.value) or lab_engine_threads())
+
+    def _show_card_protocol(self) -> None:
+        """A calibrated card's protocol into the Pile tab: its values hold under it only. Another
+        card leaves the tab as the user set it (the fields the tab does not show: the rig's)."""
+        protocol = self.contacts.protocol
+        self._pile_base = replace(self._pile_base, base_geometry=protocol.geometry)
+        if not protocol.calibrated:
+            return
+        s = PileSettings.under(protocol)
+        self._pile_base = replace(self._pile_base, lift_height_mm=s.lift_height_mm)
+        for widget, value in ((self.pile_fill, s.fill_time_s), (self.pile_lift, s.lift_speed_m_s),
+                              (self.pile_rest, s.rest_max_s), (self.pile_dia, s.cylinder_diameter_mm),
+                              (self.pile_packing, s.fill_packing), (self.pile_clear, s.lift_until_clear),
+                              (self.pile_dt, s.dt_fraction)):
+            if widget.value != value:
+                widget.value = value
 
     def _pour(self) -> Pour | None:
         if self.pile_pour.value == POURS[0]:
