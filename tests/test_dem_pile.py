@@ -77,3 +77,27 @@ def test_pile_runs_a_calibrated_card_at_the_timestep_it_was_calibrated_at(tmp_pa
     at_card = dt("--material", str(card))
     assert dt("--material", str(card), "--dt-fraction", "0.2") == pytest.approx(2 * at_card, rel=1e-12)
     assert dt() == pytest.approx(2 * at_card, rel=1e-12)  # the shipped card: 0.2 T_R
+
+
+def test_the_fill_ends_once_the_bed_is_at_rest_and_the_lift_once_the_cylinder_is_clear():
+    # rotation held (edem-hold): the bed stops dead, so the fill's last part and the lift's are
+    # steps on a pile that no longer changes (README, "ending the lift once the cylinder is clear")
+    g = LiftingCylinderGeometry(cylinder_inner_diameter_m=0.010, cylinder_height_m=0.04, fill_top_m=0.035,
+                                fill_time_s=0.4, lift_speed_m_s=0.2, lift_height_m=0.03, rest_max_s=0.05,
+                                fill_packing="random", lift_until_clear=True, fill_until_settled=True)
+    test = LiftingCylinderTest(load_material_card(), ContactModel(rolling="edem-hold"), n_particles=300, seed=3,
+                               radius_m=0.75e-3, geometry=g)
+    test.sim.threads = 1
+    s = test.sim.state
+    fall_s = np.sqrt(2 * float((s.x[:, 2] + s.radius).max()) / 9.81)
+    at_fill_end = []
+    test.sim.add_observer(lambda step, state: test.phase == "fill" and at_fill_end.append(
+        (test.sim.time, test.kinetic_energy_ratio())), 1)
+    result = test.run()
+    t = result.phase_end_times_s
+    assert fall_s <= t["fill"] < g.fill_time_s - 0.1  # not before the top seed can have landed; well before 0.4 s
+    last_time, last_ratio = at_fill_end[-1]
+    assert last_time == pytest.approx(t["fill"]) and last_ratio < g.settle_ke_ratio
+    assert t["lift"] - t["fill"] < 0.5 * g.lift_height_m / g.lift_speed_m_s  # the lift ended early ...
+    s = test.sim.state
+    assert float(test.sim.walls.geom[1, 2]) > float((s.x[:, 2] + s.radius).max())  # ... clear of every seed

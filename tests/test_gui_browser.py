@@ -150,7 +150,8 @@ def test_a_calibrated_card_loaded_in_the_browser_sets_its_protocol(lab, page, tm
         with page.expect_file_chooser() as chooser:
             page.get_by_role("button", name="Load card (.toml)").click()
         chooser.value.set_files(str(card))
-        assert wait(lambda: lab.contacts.protocol.calibrated, 30)
+        # the upload's handler runs on viser's thread: its notification is the last thing it does
+        assert wait(lambda: any(m[1] == "Material card loaded" and "calibrated.toml" in m[2] for m in lab.messages), 30)
         assert (lab.c_rolling.value, lab.pile_dt.value, lab.pile_clear.value) == ("edem-hold", 0.1, True)
         page.get_by_text("calibrated under rolling edem-hold").first.wait_for(timeout=20_000)  # the tab says so
     finally:

@@ -129,7 +129,8 @@ def test_a_calibrated_card_sets_the_contact_model_and_the_pile_tab_to_its_protoc
         kind, title, body = lab.messages[-1]
         assert kind == "info" and "calibrated under rolling edem-hold" in body
         assert (lab.c_rolling.value, lab.c_force_velocity.value) == ("edem-hold", "half-step")
-        assert (lab.pile_packing.value, lab.pile_clear.value, lab.pile_dt.value) == ("random", True, 0.1)
+        assert (lab.pile_packing.value, lab.pile_clear.value, lab.pile_settle.value, lab.pile_dt.value) == \
+            ("random", True, True, 0.1)
         s = lab.pile_settings()
         assert s.dt_fraction == 0.1 and s.geometry().lift_until_clear and s.geometry().cylinder_height_m == 0.088
         assert lab.contacts.contact_model().rolling == "edem-hold"
@@ -151,6 +152,7 @@ def restore_plain_card(lab):
     lab._show_card_protocol()
     lab.c_rolling.value, lab.c_force_velocity.value = "edem", "predicted"
     lab.pile_packing.value, lab.pile_clear.value, lab.pile_dt.value = "lattice", False, 0.2
+    lab.pile_settle.value = False
 
 
 def test_recording_upload_replays(lab):

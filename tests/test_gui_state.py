@@ -416,7 +416,8 @@ def test_a_stage_lists_the_piles_it_has_snapshots_of(tmp_path):
 
 
 CALIBRATED_UNDER = ('\n[calibration]\nrolling = "edem-hold"\nforce_velocity = "half-step"\ndt_fraction = 0.1\n'
-                    '[calibration.geometry]\nfill_packing = "random"\nlift_until_clear = true\ncylinder_height_m = 0.088\n')
+                    '[calibration.geometry]\nfill_packing = "random"\nlift_until_clear = true\nfill_until_settled = true\n'
+                    'cylinder_height_m = 0.088\n')
 
 
 def test_a_calibrated_card_brings_the_protocol_it_was_calibrated_under(tmp_path):
@@ -429,7 +430,7 @@ def test_a_calibrated_card_brings_the_protocol_it_was_calibrated_under(tmp_path)
     s = PileSettings.under(c.protocol, n_particles=500)
     g = s.geometry()
     assert s.dt_fraction == 0.1 and s.n_particles == 500
-    assert g.fill_packing == "random" and g.lift_until_clear and g.cylinder_height_m == 0.088
+    assert g.fill_packing == "random" and g.lift_until_clear and g.fill_until_settled and g.cylinder_height_m == 0.088
     assert ContactsModel(card, rolling="epsd").rolling == "epsd"  # a caller's explicit choice wins
     # a card without [calibration] keeps what the user chose
     c.set_rolling("relative")

@@ -52,6 +52,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--lift-until-clear", action=argparse.BooleanOptionalAction, default=None,
                         help="end the lift once the cylinder has cleared every particle, instead of lifting "
                              f"the whole lift height; {card} {'on' if d.lift_until_clear else 'off'}")
+    parser.add_argument("--fill-until-settled", action=argparse.BooleanOptionalAction, default=None,
+                        help="end the fill once the bed is at rest, instead of at --fill-time-s; "
+                             f"{card} {'on' if d.fill_until_settled else 'off'}")
     parser.add_argument("--radius-sd-mm", type=float, default=0.0, help="standard deviation of seed radii (normal, truncated at 2 sd)")
     parser.add_argument("--sides", type=int, default=8, help="azimuthal sides the angle is read on (>= 4)")
     parser.add_argument("--dt-fraction", type=float, default=None,
@@ -81,7 +84,7 @@ def protocol_from_args(args) -> CardProtocol:
     protocol = CardProtocol.of_path(args.material)
     changes = {field: getattr(args, field) * scale for _, field, scale, _ in GEOMETRY_FLAGS
                if getattr(args, field, None) is not None}
-    for switch in ("fill_packing", "lift_until_clear"):
+    for switch in ("fill_packing", "lift_until_clear", "fill_until_settled"):
         if getattr(args, switch, None) is not None:
             changes[switch] = getattr(args, switch)
     geometry = replace(protocol.geometry, **changes)

@@ -49,6 +49,7 @@ class PileSettings:
     cylinder_diameter_mm: float = LiftingCylinderGeometry.cylinder_inner_diameter_m * 1e3
     fill_packing: str = LiftingCylinderGeometry.fill_packing
     lift_until_clear: bool = LiftingCylinderGeometry.lift_until_clear
+    fill_until_settled: bool = LiftingCylinderGeometry.fill_until_settled
     threads: int | None = None   # numba threads of the engine; None: dem's choice (serial for small piles)
     # the fields the tab does not set (cylinder height, fill region, ...): a calibrated card's
     base_geometry: LiftingCylinderGeometry = LiftingCylinderGeometry()
@@ -58,7 +59,7 @@ class PileSettings:
                        fill_time_s=float(self.fill_time_s),
                        lift_speed_m_s=float(self.lift_speed_m_s), lift_height_m=float(self.lift_height_mm) * 1e-3,
                        rest_max_s=float(self.rest_max_s), fill_packing=str(self.fill_packing),
-                       lift_until_clear=bool(self.lift_until_clear))
+                       lift_until_clear=bool(self.lift_until_clear), fill_until_settled=bool(self.fill_until_settled))
 
     @classmethod
     def under(cls, protocol, **settings) -> "PileSettings":
@@ -67,7 +68,8 @@ class PileSettings:
         return cls(**{**dict(dt_fraction=protocol.dt_fraction, cylinder_diameter_mm=g.cylinder_inner_diameter_m * 1e3,
                              fill_time_s=g.fill_time_s, lift_speed_m_s=g.lift_speed_m_s,
                              lift_height_mm=g.lift_height_m * 1e3, rest_max_s=g.rest_max_s,
-                             fill_packing=g.fill_packing, lift_until_clear=g.lift_until_clear, base_geometry=g),
+                             fill_packing=g.fill_packing, lift_until_clear=g.lift_until_clear,
+                             fill_until_settled=g.fill_until_settled, base_geometry=g),
                       **settings})
 
     def validate(self) -> None:

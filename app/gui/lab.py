@@ -450,6 +450,9 @@ class ReposeLab:
             self.pile_packing = g.add_dropdown("Fill", FILL_PACKINGS, initial_value=s.fill_packing,
                                                hint="where the seeds start: 'lattice' stacks them, and with "
                                                     "rotation held (edem-hold) the stacks stand; 'random' does not")
+            self.pile_settle = g.add_checkbox("End the fill once at rest", s.fill_until_settled,
+                                              hint="start the lift once the bed has come to rest instead of after "
+                                                   "the whole fill time (which then is the most the fill takes)")
             self.pile_clear = g.add_checkbox("End the lift once clear", s.lift_until_clear,
                                              hint="stop lifting once the cylinder has cleared every particle "
                                                   "(lifting on changes nothing); off: the whole lift height")
@@ -492,7 +495,8 @@ class ReposeLab:
                        fill_time_s=float(self.pile_fill.value), lift_speed_m_s=float(self.pile_lift.value),
                        rest_max_s=float(self.pile_rest.value), radius_sd_mm=float(self.pile_sd.value),
                        cylinder_diameter_mm=float(self.pile_dia.value), fill_packing=str(self.pile_packing.value),
-                       lift_until_clear=bool(self.pile_clear.value), dt_fraction=float(self.pile_dt.value),
+                       lift_until_clear=bool(self.pile_clear.value), fill_until_settled=bool(self.pile_settle.value),
+                       dt_fraction=float(self.pile_dt.value),
                        threads=int(self.pile_threads.value) or lab_engine_threads())
 
     def _show_card_protocol(self) -> None:
@@ -507,6 +511,7 @@ class ReposeLab:
         for widget, value in ((self.pile_fill, s.fill_time_s), (self.pile_lift, s.lift_speed_m_s),
                               (self.pile_rest, s.rest_max_s), (self.pile_dia, s.cylinder_diameter_mm),
                               (self.pile_packing, s.fill_packing), (self.pile_clear, s.lift_until_clear),
+                              (self.pile_settle, s.fill_until_settled),
                               (self.pile_dt, s.dt_fraction)):
             if widget.value != value:
                 widget.value = value

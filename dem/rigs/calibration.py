@@ -299,7 +299,8 @@ def unread_piles(runs: pd.DataFrame, response: str) -> pd.Series:
 
 # Geometry fields added after run stores were written, with the value that gives the piles the
 # stores hold: left out of a fingerprint at that value, so those stores stay valid.
-_GEOMETRY_ADDED = {"lay_flat": False, "fill_packing": "lattice", "lift_until_clear": False}
+_GEOMETRY_ADDED = {"lay_flat": False, "fill_packing": "lattice", "lift_until_clear": False,
+                   "fill_until_settled": False}
 
 
 def _fingerprinted_geometry(geometry: LiftingCylinderGeometry) -> dict:

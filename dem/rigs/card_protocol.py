@@ -57,6 +57,7 @@ class CardProtocol:
 
     def describe(self) -> str:
         g = self.geometry
-        lift = "lift until clear" if g.lift_until_clear else f"lift {g.lift_height_m * 1e3:g} mm"
+        fill = "until at rest" if g.fill_until_settled else f"{g.fill_time_s:g} s"
+        lift = "until clear" if g.lift_until_clear else f"{g.lift_height_m * 1e3:g} mm"
         return (f"rolling {self.rolling}, force velocity {self.force_velocity}, dt {self.dt_fraction:g} T_R, "
-                f"{g.fill_packing} fill, {lift}")
+                f"{g.fill_packing} fill {fill}, lift {lift}")

@@ -4,7 +4,8 @@ lifted slowly, the pile settles, and the angle of its generatrix is read (dem/me
 Default geometry and schedule are those of the LIGGGHTS peer run (shared/peers/liggghts/in.aor),
 so both engines run the same test: steel cylinder of 20 mm inner diameter and 90 mm height
 with its bottom edge 0.2 mm above an infinite steel plate; particles placed without overlap on
-a jittered lattice inside the cylinder (up to 86 mm), fall and settle for 0.40 s; the cylinder
+a jittered lattice inside the cylinder (up to 86 mm), fall and settle for 0.40 s (or until at
+rest, `fill_until_settled`); the cylinder
 rises at 0.05 m/s by 50 mm (1 s); the pile then rests up to 0.5 s, ending early once its
 kinetic energy falls below `settle_ke_ratio` of the energy to lift every particle by one
 diameter.
@@ -60,6 +61,9 @@ class LiftingCylinderGeometry:
     # end the lift as soon as the cylinder's bottom edge is above every particle (the material has
     # run out, so lifting on changes nothing) instead of lifting the whole lift height
     lift_until_clear: bool = False
+    # end the fill once the bed is at rest (kinetic-energy ratio below settle_ke_ratio, checked
+    # after the highest particle could have fallen to the plate) instead of at fill_time_s
+    fill_until_settled: bool = False
 
     def validate(self) -> None:
         for name, value in asdict(self).items():
@@ -84,7 +88,7 @@ class LiftingCylinderGeometry:
                              f"{self.cylinder_height_m + self.cylinder_gap_m} m")
 
 
-_SWITCHES = ("lay_flat", "lift_until_clear")
+_SWITCHES = ("lay_flat", "lift_until_clear", "fill_until_settled")
 
 
 def geometry_from_table(table: Mapping) -> LiftingCylinderGeometry:
@@ -441,7 +445,14 @@ class LiftingCylinderTest:
                     break
 
         self.phase = "fill"
-        advance(g.fill_time_s)
+        settled = None
+        if g.fill_until_settled:
+            # everything starts at rest: the bed is quiet only once the top particle has had the
+            # time to fall to the plate (free fall from its height) and the energy has gone again
+            top = float((sim.state.x[:, 2] + sim.state.radius).max())
+            fallen_s = sim.time + math.sqrt(2.0 * max(top, 0.0) / 9.81)
+            settled = lambda: sim.time >= fallen_s and self.kinetic_energy_ratio() < g.settle_ke_ratio
+        advance(g.fill_time_s, until=settled)
         self.phase_end_times["fill"] = sim.time
         self.phase = "lift"
         lift_height = max(g.lift_height_m, float((sim.state.x[:, 2] + sim.state.radius).max()) + 0.002)
