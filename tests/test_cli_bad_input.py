@@ -6,6 +6,7 @@ import pytest
 
 from app.cli import main
 from app.gap import GapLab
+from dem.materials import DEFAULT_MATERIAL_CARD
 from dem.rigs.lifting_cylinder import LiftingCylinderTest
 
 TINY = ["--n", "40", "--cylinder-diameter-mm", "8", "--cylinder-height-mm", "12", "--fill-top-mm", "11",
@@ -39,9 +40,14 @@ def nothing_runs(monkeypatch):
     (["calibrate", "--component", "seed", "--geometry", "fill_top_m=high", "--dry-run"],
      "--geometry fill_top_m=high: not a number"),
     (["calibrate", "--component", "seed", "--geometry", "fill_packing=loose", "--dry-run"], "fill_packing"),
+    (["pile", "--material", "{tmp}/sticky.toml"], "{tmp}/sticky.toml: its [calibration] table cannot be run"),
+    (["pile", "--material", "{tmp}/short.toml"], "fill top 0.086 m is above the cylinder top"),
 ])
 def test_bad_input_is_refused_with_a_message_before_anything_runs(argv, says, tmp_path, capsys, nothing_runs):
     (tmp_path / "file.txt").write_text("a file where a folder is asked for")
+    card = DEFAULT_MATERIAL_CARD.read_text(encoding="utf-8")  # calibrated under a protocol that cannot run:
+    (tmp_path / "sticky.toml").write_text(card + '\n[calibration]\nrolling = "sticky"\n')  # an unknown model
+    (tmp_path / "short.toml").write_text(card + '\n[calibration.geometry]\ncylinder_height_m = 0.05\n')
     argv = [a.replace("{tmp}", str(tmp_path)) for a in argv]
     assert main(argv) == 2
     err = capsys.readouterr().err

@@ -55,7 +55,7 @@ def test_sides_agree_and_seeds_agree(piles):
     assert first.toe_radius_m > 0.5 * SCHEDULE.cylinder_inner_diameter_m + 4 * 1.5e-3
 
 
-def test_pile_runs_a_calibrated_card_at_the_timestep_it_was_calibrated_at(tmp_path):
+def test_pile_runs_a_calibrated_card_under_the_protocol_it_was_calibrated_under(tmp_path):
     import contextlib
     import io
     import json
@@ -63,20 +63,29 @@ def test_pile_runs_a_calibrated_card_at_the_timestep_it_was_calibrated_at(tmp_pa
     from app.cli import main
     from dem.materials import DEFAULT_MATERIAL_CARD
     card = tmp_path / "calibrated.toml"
-    card.write_text(DEFAULT_MATERIAL_CARD.read_text(encoding="utf-8") + "\n[calibration]\ndt_fraction = 0.1\n",
-                    encoding="utf-8")
-    tiny = ["--n", "40", "--cylinder-diameter-mm", "8", "--cylinder-height-mm", "12", "--fill-top-mm", "11",
-            "--fill-time-s", "0.005", "--lift-height-mm", "0.5", "--rest-max-s", "0.002", "--threads", "1", "--json"]
+    card.write_text(DEFAULT_MATERIAL_CARD.read_text(encoding="utf-8") + '\n[calibration]\ndt_fraction = 0.1\n'
+                    'rolling = "edem-hold"\n[calibration.geometry]\ncylinder_height_m = 0.0125\nfill_top_m = 0.011\n'
+                    'lift_until_clear = true\n', encoding="utf-8")
+    tiny = ["--n", "40", "--cylinder-diameter-mm", "8", "--fill-top-mm", "11", "--fill-time-s", "0.005",
+            "--lift-height-mm", "0.5", "--rest-max-s", "0.002", "--threads", "1", "--json"]
 
-    def dt(*args):
+    def pile(*args):
         buf = io.StringIO()
         with contextlib.redirect_stdout(buf):
             assert main(["pile", *args, *tiny]) == 0
-        return json.loads(buf.getvalue())["dt_s"]
+        return json.loads(buf.getvalue())
 
-    at_card = dt("--material", str(card))
-    assert dt("--material", str(card), "--dt-fraction", "0.2") == pytest.approx(2 * at_card, rel=1e-12)
-    assert dt() == pytest.approx(2 * at_card, rel=1e-12)  # the shipped card: 0.2 T_R
+    at_card = pile("--material", str(card))
+    g = at_card["geometry"]
+    assert at_card["rolling_model"] == "edem-hold" and g["lift_until_clear"] and g["cylinder_height_m"] == 0.0125
+    assert g["cylinder_inner_diameter_m"] == 0.008  # the command line's, over the card's (the rig's 20 mm)
+    # each flag overrides its one field of the card's protocol
+    changed = pile("--material", str(card), "--dt-fraction", "0.2", "--no-lift-until-clear",
+                   "--cylinder-height-mm", "12", "--rolling", "edem")
+    assert changed["dt_s"] == pytest.approx(2 * at_card["dt_s"], rel=1e-12) and changed["rolling_model"] == "edem"
+    assert not changed["geometry"]["lift_until_clear"] and changed["geometry"]["cylinder_height_m"] == 0.012
+    plain = pile("--cylinder-height-mm", "12")  # the shipped card has no [calibration]: 0.2 T_R, the rig's defaults
+    assert plain["dt_s"] == pytest.approx(2 * at_card["dt_s"], rel=1e-12) and not plain["geometry"]["lift_until_clear"]
 
 
 def test_the_fill_ends_once_the_bed_is_at_rest_and_the_lift_once_the_cylinder_is_clear():
