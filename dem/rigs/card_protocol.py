@@ -37,7 +37,6 @@ class CardProtocol:
                            dt_fraction=float(table.get("dt_fraction", d.dt_fraction)),
                            geometry=geometry_from_table(table.get("geometry", {})), calibrated=True)
             protocol.contact_model()  # refuses an unknown rolling model or force velocity
-            protocol.geometry.validate()
         except (TypeError, ValueError) as err:
             raise ValueError(f"{where}: its [calibration] table cannot be run: {err}") from None
         if not 0 < protocol.dt_fraction <= 0.5:

@@ -88,7 +88,7 @@ class LiftingCylinderGeometry:
                              f"{self.cylinder_height_m + self.cylinder_gap_m} m")
 
 
-_SWITCHES = ("lay_flat", "lift_until_clear", "fill_until_settled")
+_SWITCHES = {f.name for f in fields(LiftingCylinderGeometry) if isinstance(f.default, bool)}
 
 
 def geometry_from_table(table: Mapping) -> LiftingCylinderGeometry:
@@ -444,21 +444,22 @@ class LiftingCylinderTest:
                 if until is not None and until():
                     break
 
+        def top() -> float:  # the highest particle's top
+            return float((sim.state.x[:, 2] + sim.state.radius).max())
+
         self.phase = "fill"
         settled = None
         if g.fill_until_settled:
             # everything starts at rest: the bed is quiet only once the top particle has had the
             # time to fall to the plate (free fall from its height) and the energy has gone again
-            top = float((sim.state.x[:, 2] + sim.state.radius).max())
-            fallen_s = sim.time + math.sqrt(2.0 * max(top, 0.0) / 9.81)
+            fallen_s = sim.time + math.sqrt(2.0 * max(top(), 0.0) / 9.81)
             settled = lambda: sim.time >= fallen_s and self.kinetic_energy_ratio() < g.settle_ke_ratio
         advance(g.fill_time_s, until=settled)
         self.phase_end_times["fill"] = sim.time
         self.phase = "lift"
-        lift_height = max(g.lift_height_m, float((sim.state.x[:, 2] + sim.state.radius).max()) + 0.002)
+        lift_height = max(g.lift_height_m, top() + 0.002)
         sim.walls.set_velocity(1, (0.0, 0.0, g.lift_speed_m_s))
-        clear = (lambda: float(sim.walls.geom[1, 2]) > float((sim.state.x[:, 2] + sim.state.radius).max())) \
-            if g.lift_until_clear else None
+        clear = (lambda: float(sim.walls.geom[1, 2]) > top()) if g.lift_until_clear else None
         advance(lift_height / g.lift_speed_m_s, until=clear)
         sim.walls.set_velocity(1, (0.0, 0.0, 0.0))
         self.phase_end_times["lift"] = sim.time
