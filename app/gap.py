@@ -217,19 +217,33 @@ class _TwinJob:
             return {"error": f"{type(err).__name__}: {err}"}
 
 
-def draw_cases(lab: GapLab, n_cases: int, seed: int = 0) -> list[dict]:
+CASE_KINDS = ("effect", "null", "out")
+# the blind draw's cycle: 3 in 5 in-library, 1 in 5 null, 1 in 5 out-of-library
+_CASE_CYCLE = ("effect", "effect", "effect", "null", "out")
+
+
+def draw_cases(lab: GapLab, n_cases: int, seed: int = 0, kinds: Sequence[str] = CASE_KINDS) -> list[dict]:
     """Cases over every candidate effect (strength drawn uniformly in its TWIN_RANGES, a switch
     at its simulated value), null cases and out-of-library cases (an effect withheld from the
-    library, or two effects at once), each with true parameters drawn inside the measured ranges."""
+    library, or two effects at once), each with true parameters drawn inside the measured ranges.
+    `kinds` keeps only some of them, in the same cycle: ("null",) draws null twins alone, whose
+    verdict rests on the baseline's gate and so needs no effect in the library."""
+    bad = sorted(set(kinds) - set(CASE_KINDS))
+    if bad or not kinds:
+        raise ValueError(f"unknown case kinds {bad or list(kinds)}; choose among {', '.join(CASE_KINDS)}")
     rng = np.random.default_rng(seed)
     names = [c.name for c in lab.candidates()]
+    need = max(("effect" in kinds) * 1, ("out" in kinds) * 2)
+    if len(names) < need:
+        raise ValueError(f"{' and '.join(k for k in kinds if k != 'null')} cases need {need} or more effects in "
+                         f"the library, it has {len(names)}: draw null cases alone, or name more effects")
     cands = {c.name: c for c in lab.candidates()}
     params = lab.parameters()
-    kinds = []
-    for i in range(n_cases):  # 3 in 5 in-library, 1 in 5 null, 1 in 5 out-of-library
-        kinds.append(("effect", "effect", "effect", "null", "out")[i % 5])
+    cycle = [k for k in _CASE_CYCLE if k in kinds]
     cases = []
-    for i, kind in enumerate(kinds):
+    n_effect = n_out = 0
+    for i in range(n_cases):
+        kind = cycle[i % len(cycle)]
         theta = {}
         for p in params:
             lo, hi = p.measured_range if p.measured_range else (p.nominal - p.step, p.nominal + p.step)
@@ -245,7 +259,8 @@ def draw_cases(lab: GapLab, n_cases: int, seed: int = 0) -> list[dict]:
             return float(rng.uniform(*TWIN_RANGES[name]))
 
         if kind == "effect":
-            name = names[(i // 5 * 3 + i % 5) % len(names)]
+            name = names[n_effect % len(names)]
+            n_effect += 1
             cases.append({"kind": kind, "truth": name, "effects": {name: strength(name)}, "library": names,
                           "theta": theta, "seed": seed * 1000 + i})
         elif kind == "null":
@@ -253,7 +268,9 @@ def draw_cases(lab: GapLab, n_cases: int, seed: int = 0) -> list[dict]:
                           "seed": seed * 1000 + i})
         else:
             a, b = rng.choice(len(names), 2, replace=False)
-            if (i // 5) % 2 == 0:  # withheld: the true effect is not in the library the diagnosis gets
+            withheld = n_out % 2 == 0
+            n_out += 1
+            if withheld:  # the true effect is not in the library the diagnosis gets
                 name = names[a]
                 cases.append({"kind": "withheld", "truth": "out-of-library", "effects": {name: strength(name)},
                               "library": [n for n in names if n != name], "theta": theta, "seed": seed * 1000 + i})
@@ -264,17 +281,19 @@ def draw_cases(lab: GapLab, n_cases: int, seed: int = 0) -> list[dict]:
     return cases
 
 
-def blind_benchmark(lab: GapLab, n_cases: int, seed: int = 0, executor=None, progress=None) -> dict:
-    """Draw cases, simulate each twin (DEM), diagnose it blind, and score the answers."""
+def blind_benchmark(lab: GapLab, n_cases: int, seed: int = 0, executor=None, progress=None,
+                    kinds: Sequence[str] = CASE_KINDS) -> dict:
+    """Draw cases (of `kinds`, draw_cases), simulate each twin (DEM), diagnose it blind, and score
+    the answers."""
     import time
 
     from doe.diagnosis import called_label, confusion
     from doe.executors import SerialExecutor
 
+    cases = draw_cases(lab, n_cases, seed, kinds)  # first: a draw that cannot be made costs no DEM run
     t0 = time.perf_counter()
     sur = lab.surrogate()
     t_sur = time.perf_counter() - t0
-    cases = draw_cases(lab, n_cases, seed)
     jobs = [_TwinJob(lab.sim, c["effects"], c["theta"], 1000 + c["seed"]) for c in cases]
     clean: list[dict | None] = [None] * len(jobs)
     store = lab._store()

@@ -20,6 +20,7 @@ def nothing_runs(monkeypatch):
         raise AssertionError("the command simulated before it checked its input")
     monkeypatch.setattr(LiftingCylinderTest, "run", refuse)
     monkeypatch.setattr(GapLab, "twin", refuse)
+    monkeypatch.setattr(GapLab, "surrogate", refuse)
     monkeypatch.setattr("app.commands.calibrate.run_calibration", refuse)
 
 
@@ -35,6 +36,11 @@ def nothing_runs(monkeypatch):
     (["calibrate", "--component", "seed", "--store", "{tmp}/s.sqlite", "--out", "{tmp}/file.txt/out"],
      "cannot use {tmp}/file.txt/out"),
     (["diagnose", "{tmp}/missing.csv"], "cannot use {tmp}/missing.csv: No such file or directory"),
+    (["bench", "diagnose", "--kinds", "effect,null", "--effects", "none", "--store", "{tmp}/b.sqlite"],
+     "effect cases need 1 or more effects in the library, it has 0: draw null cases alone"),
+    (["bench", "diagnose", "--kinds", "nulls", "--store", "{tmp}/b.sqlite"], "unknown case kinds ['nulls']"),
+    (["bench", "diagnose", "--kinds", "null", "--effects", "moisture", "--store", "{tmp}/b.sqlite"],
+     "unknown effects ['moisture']"),
     (["calibrate", "--component", "seed", "--geometry", "lay_flat=yes", "--dry-run"],
      "--geometry lay_flat=yes: write true or false"),
     (["calibrate", "--component", "seed", "--geometry", "fill_top_m=high", "--dry-run"],

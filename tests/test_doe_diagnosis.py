@@ -438,3 +438,20 @@ def test_noise_alone_does_not_buy_a_better_fit():
         d = diagnose(sur, measured(None, 0.0, s), CAL, candidates=["jitter"])
         row = d.ranking.set_index("effect").loc["jitter"]
         assert row.strength == 0.0 and row.score < 0, row
+
+
+def test_the_gap_gate_rests_on_the_baseline_alone_so_null_cases_need_no_library(surrogate):
+    """`reposelab bench diagnose --kinds null --effects none` measures the false-positive rate on
+    a surrogate without effect signatures; that is the same rate only if the gate never reads them."""
+    pts = surrogate_points(PARAMS, [], seeds=(0, 1, 2))
+    bare = build_surrogate(KEYS, PARAMS, [], [truth(p["theta"], None, 0.0, p["seed"]) for p in pts], seeds=(0, 1, 2))
+    assert len(pts) == 3 + len(PARAMS)  # centre replicates and one step a parameter: no effect run
+    flagged = 0
+    for effect, strength, seed in [(None, 0.0, s) for s in range(6)] + [("cohesion", 2.0, 0), ("visco", 1.5, 1)]:
+        m = measured(effect, strength, seed)
+        full, alone = diagnose(surrogate, m, CAL), diagnose(bare, m, CAL)
+        assert alone.gate == pytest.approx(full.gate)
+        if alone.gap_detected:  # a gap with nothing to explain it
+            flagged += 1
+            assert called_label(alone) == "unexplained"
+    assert flagged >= 2  # the two effect cases open a gap: the comparison covered a flagged gate

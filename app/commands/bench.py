@@ -30,6 +30,12 @@ def add_arguments(parser) -> None:
     parser.add_argument("--workers", type=int, default=1, help="diagnose: battery runs side by side")
     parser.add_argument("--validation", type=int, default=None,
                         help="diagnose: validation runs of the linear surrogate (default: GapLab's)")
+    parser.add_argument("--kinds", default=None,
+                        help="diagnose: comma-separated case kinds among effect, null, out (default: all, "
+                             "3:1:1); `null` alone measures the false-positive rate")
+    parser.add_argument("--effects", default=None,
+                        help="diagnose: comma-separated candidate effects, or `none` (default: the library); "
+                             "a null's verdict rests on the baseline's gate, so null cases need none")
     parser.add_argument("--n", type=int, default=None, help="number of spheres (default 20000; gui: 2000)")
     parser.add_argument("--steps", type=int, default=None, help="timed steps (pile: 2000; gui: 10000, "
                         "counted from step 2000)")
@@ -87,7 +93,7 @@ def _bench_diagnose(args) -> int:
     import sys
     from pathlib import Path
 
-    from app.gap import GapLab, blind_benchmark
+    from app.gap import CASE_KINDS, GapLab, blind_benchmark
     from doe.executors import ProcessExecutor
 
     if args.cases < 1:
@@ -97,10 +103,13 @@ def _bench_diagnose(args) -> int:
     extra = {} if args.force_velocity is None else {"force_velocity": args.force_velocity}  # else the battery's
     if args.validation is not None:
         extra["validation"] = args.validation
+    if args.effects is not None:
+        extra["effects"] = () if args.effects == "none" else tuple(e for e in args.effects.split(",") if e)
+    kinds = tuple(args.kinds.split(",")) if args.kinds else CASE_KINDS
     lab = GapLab(size=args.size, tests=tuple(args.tests.split(",")) if args.tests else None, store=args.store,
                  executor=executor, progress=lambda m: print(m, file=sys.stderr), **extra)
     out = blind_benchmark(lab, args.cases, seed=args.seed, executor=executor,
-                          progress=lambda m: print(m, file=sys.stderr))
+                          progress=lambda m: print(m, file=sys.stderr), kinds=kinds)
     if args.json:
         print(json.dumps(out, indent=2, default=str))
     else:
