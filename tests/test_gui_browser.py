@@ -156,3 +156,29 @@ def test_a_calibrated_card_loaded_in_the_browser_sets_its_protocol(lab, page, tm
         page.get_by_text("calibrated under rolling edem-hold").first.wait_for(timeout=20_000)  # the tab says so
     finally:
         restore_plain_card(lab)
+
+
+def test_the_card_saved_in_the_browser_names_the_protocol_the_lab_runs(lab, page, tmp_path):
+    # the download is the browser's own: viser's file transfer, then the page's save
+    import tomllib
+    from dem.materials import DEFAULT_MATERIAL_CARD
+    from tests.test_gui_server import restore_plain_card
+    from tests.test_gui_state import CALIBRATED_UNDER
+    card = tmp_path / "calibrated.toml"
+    card.write_text(DEFAULT_MATERIAL_CARD.read_text(encoding="utf-8") + CALIBRATED_UNDER, encoding="utf-8")
+    try:
+        lab.contacts.load_card(card)
+        lab._sync_contacts_gui()
+        lab._show_card_protocol()
+        lab.c_rolling.value = "epsd"
+        page.get_by_role("tab", name="Contacts").click()
+        save = page.get_by_role("button", name="Save card")
+        if not save.is_visible():
+            page.get_by_text("Material card file").click()
+        with page.expect_download() as download:
+            save.click()
+        saved = tomllib.loads(open(download.value.path(), encoding="utf-8").read())
+        assert saved["calibration"]["rolling"] == "edem-hold"
+        assert (saved["protocol"]["rolling"], saved["protocol"]["dt_fraction"]) == ("epsd", 0.1)
+    finally:
+        restore_plain_card(lab)

@@ -143,16 +143,44 @@ def test_a_calibrated_card_sets_the_contact_model_and_the_pile_tab_to_its_protoc
         restore_plain_card(lab)
 
 
+def test_the_save_button_writes_the_protocol_the_lab_runs_and_loading_it_sets_both_tabs(lab):
+    import tomllib
+    from dem.materials import DEFAULT_MATERIAL_CARD
+    from tests.test_gui_state import CALIBRATED_UNDER
+    plain = DEFAULT_MATERIAL_CARD.read_bytes()
+    try:
+        upload(lab.c_upload, "calibrated.toml", plain + CALIBRATED_UNDER.encode())
+        lab.c_rolling.value = "epsd"
+        lab.pile_lift.value, lab.pile_dt.value, lab.pile_settle.value = 0.01, 0.15, False
+        lab.c_save.value = True
+        name, content = lab.last_download
+        saved = tomllib.loads(content.decode("utf-8"))
+        assert saved["calibration"]["rolling"] == "edem-hold"  # how the values were calibrated
+        assert (saved["protocol"]["rolling"], saved["protocol"]["dt_fraction"]) == ("epsd", 0.15)
+        restore_plain_card(lab)
+        assert lab.c_rolling.value == "edem"
+        upload(lab.c_upload, "saved.toml", content)
+        assert "set to run under rolling epsd" in lab.messages[-1][2]
+        assert (lab.c_rolling.value, lab.c_force_velocity.value) == ("epsd", "half-step")
+        assert (lab.pile_lift.value, lab.pile_dt.value, lab.pile_settle.value, lab.pile_clear.value) == \
+            (0.01, 0.15, False, True)
+        assert "set to run under" in lab.c_summary.content
+    finally:
+        restore_plain_card(lab)
+
+
 def restore_plain_card(lab):
     """The shipped card from its file (an uploaded card has no file the DEM piles could read),
     and the tab's defaults, for the tests after this one."""
     from dem.materials import DEFAULT_MATERIAL_CARD
+    from dem.rigs.lifting_cylinder import LiftingCylinderGeometry
     lab.contacts.load_card(DEFAULT_MATERIAL_CARD)
     lab._sync_contacts_gui()
     lab._show_card_protocol()
     lab.c_rolling.value, lab.c_force_velocity.value = "edem", "predicted"
     lab.pile_packing.value, lab.pile_clear.value, lab.pile_dt.value = "lattice", False, 0.2
     lab.pile_settle.value = False
+    lab.pile_lift.value = LiftingCylinderGeometry.lift_speed_m_s
 
 
 def test_recording_upload_replays(lab):

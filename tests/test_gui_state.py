@@ -7,6 +7,8 @@ import signal
 import subprocess
 import sys
 import tomllib
+from dataclasses import replace
+from types import SimpleNamespace
 
 import numpy as np
 import pandas as pd
@@ -443,3 +445,39 @@ def test_a_calibrated_card_brings_the_protocol_it_was_calibrated_under(tmp_path)
         c.load_card_bytes("bad.toml", bad.encode())
     assert c.value("seed", "seed", "static_friction") == 0.66 and c.rolling == "relative"
     assert c.card_path == DEFAULT_MATERIAL_CARD
+
+
+def test_a_saved_card_runs_under_the_protocol_it_was_saved_with_and_keeps_its_calibration_record(tmp_path):
+    # a calibrated card whose rolling model the user changed came back under the old model: the
+    # save kept [calibration] as the protocol, so the reload undid the user's choice
+    from app.commands.pile import protocol_from_args
+    from dem.rigs.card_protocol import CardProtocol
+    card = tmp_path / "calibrated.toml"
+    card.write_text(DEFAULT_MATERIAL_CARD.read_text(encoding="utf-8") + CALIBRATED_UNDER, encoding="utf-8")
+    c = ContactsModel(card)
+    assert "protocol" not in tomllib.loads(c.card_text())  # saved as calibrated: nothing to add
+    c.set_rolling("epsd")
+    geometry = replace(c.protocol.geometry, lift_speed_m_s=0.01)
+    saved = c.save_card(tmp_path / "saved.toml", c.run_protocol(dt_fraction=0.15, geometry=geometry))
+    table = tomllib.loads(saved.read_text(encoding="utf-8"))
+    assert table["calibration"] == tomllib.loads(CALIBRATED_UNDER)["calibration"]  # the record, untouched
+    assert "calibrated under rolling edem-hold" in table["protocol"]["source"]
+    again = ContactsModel(saved)
+    assert (again.rolling, again.force_velocity) == ("epsd", "half-step")
+    p = again.protocol
+    assert p.named and not p.calibrated and p.heading().startswith("set to run under rolling epsd")
+    assert (p.dt_fraction, p.geometry.lift_speed_m_s, p.geometry.fill_packing) == (0.15, 0.01, "random")
+    # the pile command runs it the same way
+    args = SimpleNamespace(material=str(saved), rolling=None, force_velocity=None)  # no flag given
+    assert protocol_from_args(args).same_run(p)
+    # set back to the calibrated protocol, the save drops [protocol] again
+    back = again.protocol.with_changes(rolling="edem-hold", dt_fraction=0.1,
+                                       geometry=CardProtocol.of_path(card).geometry)
+    assert "protocol" not in tomllib.loads(again.card_text(back))
+    with pytest.raises(ValueError, match="x.toml: its \\[protocol\\] table cannot be run.*sticky"):
+        CardProtocol.of_card({"calibration": {}, "protocol": {"rolling": "sticky"}}, where="x.toml")
+    # a plain card saved unchanged names no protocol; with a rolling model chosen, it does
+    plain = ContactsModel()
+    assert "protocol" not in tomllib.loads(plain.card_text())
+    plain.set_rolling("relative")
+    assert ContactsModel(plain.save_card(tmp_path / "plain.toml")).rolling == "relative"

@@ -79,6 +79,9 @@ def card_with_pairs(card: dict, pairs: dict[tuple[str, str], dict[str, float]], 
     return out
 
 
+def utc_stamp() -> str:
+    return datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
+
+
 def saved_header(source: str) -> str:
-    stamp = datetime.now(timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
-    return f"Material card saved by the reposelab GUI on {stamp}.\nStarted from: {source}"
+    return f"Material card saved by the reposelab GUI on {utc_stamp()}.\nStarted from: {source}"

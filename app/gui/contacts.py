@@ -50,9 +50,10 @@ class PairRow:
 
 class ContactsModel:
     """The material set the lab uses now, the card it came from, the rolling model and the
-    force velocity. A card written by `reposelab calibrate` brings the protocol it was
-    calibrated under (`protocol`): its rolling model and force velocity replace the current
-    ones, and the Pile tab takes its timestep and geometry; a card without one leaves them."""
+    force velocity. A card that names a protocol (`protocol`: the one `reposelab calibrate`
+    calibrated it under, or the one a GUI save wrote) brings it: its rolling model and force
+    velocity replace the current ones, and the Pile tab takes its timestep and geometry; a card
+    without one leaves them."""
 
     def __init__(self, card_path: str | Path = DEFAULT_MATERIAL_CARD, contact_set: str = "calibrated",
                  rolling: str | None = None, force_velocity: str | None = None):
@@ -80,7 +81,7 @@ class ContactsModel:
         protocol = CardProtocol.of_card(card, where=name or str(path))
         self.card_path, self.contact_set = Path(name or path), contact_set
         self.card, self.materials, self._calibrated, self.protocol = card, materials, calibrated, protocol
-        if protocol.calibrated:
+        if protocol.named:
             self._model = protocol.contact_model()
 
     def load_card(self, path: str | Path, contact_set: str = "calibrated") -> None:
@@ -203,18 +204,34 @@ class ContactsModel:
             listener(self)
 
     # ---- saving --------------------------------------------------------------------------
-    def card_text(self) -> str:
+    def run_protocol(self, dt_fraction: float | None = None, geometry=None) -> CardProtocol:
+        """The protocol the lab runs the card under now: the card's, with this tab's rolling
+        model and force velocity and the Pile tab's timestep and geometry where given."""
+        return self.protocol.with_changes(rolling=self.rolling, force_velocity=self.force_velocity,
+                                          dt_fraction=dt_fraction, geometry=geometry)
+
+    def card_text(self, protocol: CardProtocol | None = None) -> str:
+        """The card with the lab's pair values. `protocol` (default: run_protocol()) is how it
+        is run now; where that differs from the protocol of the card's [calibration] table, it
+        is written to a [protocol] table, which a reload and `reposelab pile` then run under,
+        while [calibration] stays the record of how the values were calibrated."""
+        run = protocol or self.run_protocol()
         pairs = {pair_key(a, b): {p: getattr(v, p) for p in PAIR_PARAMETERS}
                  for (a, b), v in self.materials.pairs.items()}
         card = cardfile.card_with_pairs(self.card, pairs, "calibrated",
                                         note=f"set in the reposelab GUI (rolling model {self.rolling!r}, force velocity {self.force_velocity!r})")
+        card.pop("protocol", None)
+        recorded = CardProtocol.of_card(card, where=str(self.card_path))
+        if not run.same_run(recorded):
+            was = f"calibrated under {recorded.describe()}" if recorded.calibrated else "the card named no protocol"
+            card["protocol"] = run.to_table(f"set in the reposelab GUI, saved on {cardfile.utc_stamp()}; {was}")
         return cardfile.dumps(card, header=cardfile.saved_header(str(self.card_path)))
 
-    def save_card(self, path: str | Path) -> Path:
+    def save_card(self, path: str | Path, protocol: CardProtocol | None = None) -> Path:
         path = Path(path)
         if path.suffix.lower() != ".toml":
             raise ValueError(f"save the material card as a .toml file, not {path.name}")
-        text = self.card_text()
+        text = self.card_text(protocol)
         load_material_card_from_text(text)  # never write a card that would not load
         path.write_text(text, encoding="utf-8")
         return path

@@ -160,7 +160,8 @@ class ReposeLab:
         self.last_download = (name, content)
         client = getattr(event, "client", None)
         if client is not None:
-            client.send_file_download(name, content)
+            # straight to the browser's downloads (viser's default shows a link in a notification)
+            client.send_file_download(name, content, save_immediately=True)
         self.notify("Saved", f"{name} ({len(content) // 1024 + 1} KiB) sent to your browser's downloads",
                     client, kind="info")
 
@@ -354,7 +355,7 @@ class ReposeLab:
             self.c_upload.on_upload(self._guard("load the material card", self._on_card_upload))
             self.c_save = g.add_button("Save card", icon=viser.Icon.DOWNLOAD)
             self.c_save.on_click(self._guard("save the material card", lambda e: self._download(
-                e, "material_card.toml", self.contacts.card_text().encode("utf-8"))))
+                e, "material_card.toml", self.contacts.card_text(self._run_protocol()).encode("utf-8"))))
         self._sync_contacts_gui()
 
     def _pair_handler(self, a: str, b: str, p: str, slider):
@@ -400,7 +401,7 @@ class ReposeLab:
         finally:
             self._syncing = False
         protocol = self.contacts.protocol
-        under = f" · calibrated under {protocol.describe()}" if protocol.calibrated else ""
+        under = f" · {protocol.heading()}" if protocol.named else ""
         self.c_summary.content = (f"Card: `{Path(self.contacts.card_path).name}`{under} · measured ranges from the "
                                   "paper's Tables 2–5 beside each value (slider marks)")
 
@@ -419,8 +420,7 @@ class ReposeLab:
         self._sync_contacts_gui()
         self._show_card_protocol()
         protocol = self.contacts.protocol
-        under = (f"; calibrated under {protocol.describe()}: set here and in the Pile tab" if protocol.calibrated
-                 else "")
+        under = f"; {protocol.heading()}: set here and in the Pile tab" if protocol.named else ""
         self.notify("Material card loaded", f"{f.name}: {len(self.contacts.materials.pairs)} pairs{under}",
                     event.client, kind="info")
 
@@ -490,6 +490,11 @@ class ReposeLab:
             self.rec_live.on_click(self._guard("go back to live", self._on_back_live))
             self.rec_info = g.add_markdown("")
 
+    def _run_protocol(self):
+        """How the lab runs the card now (Contacts and Pile tabs): what a saved card names."""
+        s = self.pile_settings()
+        return self.contacts.run_protocol(dt_fraction=s.dt_fraction, geometry=s.geometry())
+
     def pile_settings(self) -> PileSettings:
         return replace(self._pile_base, n_particles=int(self.pile_n.value), seed=int(self.pile_seed.value),
                        fill_time_s=float(self.pile_fill.value), lift_speed_m_s=float(self.pile_lift.value),
@@ -500,11 +505,12 @@ class ReposeLab:
                        threads=int(self.pile_threads.value) or lab_engine_threads())
 
     def _show_card_protocol(self) -> None:
-        """A calibrated card's protocol into the Pile tab: its values hold under it only. Another
-        card leaves the tab as the user set it (the fields the tab does not show: the rig's)."""
+        """The protocol a card names into the Pile tab: a calibrated card's values hold under it
+        only. Another card leaves the tab as the user set it (the fields the tab does not show:
+        the rig's)."""
         protocol = self.contacts.protocol
         self._pile_base = replace(self._pile_base, base_geometry=protocol.geometry)
-        if not protocol.calibrated:
+        if not protocol.named:
             return
         s = PileSettings.under(protocol)
         self._pile_base = replace(self._pile_base, lift_height_mm=s.lift_height_mm)

@@ -1,14 +1,17 @@
-"""The protocol a material card was calibrated under: the rolling model, force velocity,
-timestep and rig geometry that `reposelab calibrate` writes to the card's [calibration] table.
+"""The protocol a material card is run under: the rolling model, force velocity, timestep and
+rig geometry. `reposelab calibrate` writes the one it calibrated under to the card's
+[calibration] table; the GUI, saving a card whose protocol the user changed, writes the new one
+to a [protocol] table and leaves [calibration] as the record of how the values were found.
 
 A calibrated value holds only under its own protocol (EDEM's rolling torque creeps with the
 step; the fill and the lift's end move the angle: README, "The fill" and "The pile keeps
 creeping after it is read"), so the pile command and the GUI run a card under the protocol it
-names unless told otherwise. A card with no [calibration] table gets the engine's defaults.
+names ([protocol] first, then [calibration]) unless told otherwise. A card with neither gets
+the engine's defaults.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Mapping
 
@@ -23,24 +26,36 @@ class CardProtocol:
     force_velocity: str = ContactModel.force_velocity
     dt_fraction: float = DEFAULT_DT_FRACTION
     geometry: LiftingCylinderGeometry = field(default_factory=LiftingCylinderGeometry)
-    calibrated: bool = False  # False: the card has no [calibration] table, these are the defaults
+    # the table it came from: "calibration" (the one the card's values were calibrated under),
+    # "protocol" (set since, by the GUI's save), "" (the card names none: the engine's defaults)
+    origin: str = ""
+
+    @property
+    def named(self) -> bool:
+        """The card names this protocol (else these are the defaults)."""
+        return bool(self.origin)
+
+    @property
+    def calibrated(self) -> bool:
+        """The card's values were calibrated under this very protocol."""
+        return self.origin == "calibration"
 
     @classmethod
     def of_card(cls, card: Mapping, where: str = "the card") -> "CardProtocol":
-        table = card.get("calibration")
-        if table is None:
+        origin = "protocol" if "protocol" in card else "calibration" if "calibration" in card else ""
+        if not origin:
             return cls()
-        d = cls()
+        table, d = card[origin], cls()
         try:
             protocol = cls(rolling=str(table.get("rolling", d.rolling)),
                            force_velocity=str(table.get("force_velocity", d.force_velocity)),
                            dt_fraction=float(table.get("dt_fraction", d.dt_fraction)),
-                           geometry=geometry_from_table(table.get("geometry", {})), calibrated=True)
+                           geometry=geometry_from_table(table.get("geometry", {})), origin=origin)
             protocol.contact_model()  # refuses an unknown rolling model or force velocity
-        except (TypeError, ValueError) as err:
-            raise ValueError(f"{where}: its [calibration] table cannot be run: {err}") from None
+        except (AttributeError, TypeError, ValueError) as err:
+            raise ValueError(f"{where}: its [{origin}] table cannot be run: {err}") from None
         if not 0 < protocol.dt_fraction <= 0.5:
-            raise ValueError(f"{where}: [calibration] dt_fraction {protocol.dt_fraction} must lie in (0, 0.5]")
+            raise ValueError(f"{where}: [{origin}] dt_fraction {protocol.dt_fraction} must lie in (0, 0.5]")
         return protocol
 
     @classmethod
@@ -53,6 +68,22 @@ class CardProtocol:
     def with_changes(self, **changes) -> "CardProtocol":
         """The protocol with some settings overridden; None leaves a setting as the card has it."""
         return replace(self, **{k: v for k, v in changes.items() if v is not None})
+
+    def same_run(self, other: "CardProtocol") -> bool:
+        """Both run a pile the same way (wherever each was written)."""
+        return replace(self, origin="") == replace(other, origin="")
+
+    def to_table(self, source: str) -> dict:
+        """The card's [protocol] table that reads back as this protocol (of_card)."""
+        return {"source": source, "rolling": self.rolling, "force_velocity": self.force_velocity,
+                "dt_fraction": float(self.dt_fraction), "geometry": asdict(self.geometry)}
+
+    def heading(self) -> str:
+        """How a card names it, for the GUI: '<calibrated|set> under <describe()>'."""
+        if not self.named:
+            return f"engine defaults: {self.describe()}"
+        verb = "calibrated under" if self.calibrated else "set to run under"
+        return f"{verb} {self.describe()}"
 
     def describe(self) -> str:
         g = self.geometry
