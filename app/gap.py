@@ -348,8 +348,13 @@ def blind_benchmark(lab: GapLab, n_cases: int, seed: int = 0, executor=None, pro
             ([min(each, key=lambda n: size_sd(each[n]))] if len(each) > 1 else [])
         hidden_sd = size_sd(each[hidden[0]]) if hidden else None
         truth = case["truth"]
+        held_map = result.residual_map[result.residual_map["role"] == "held-out"]
+        worst = held_map.loc[held_map["z"].abs().idxmax()] if len(held_map) else None
         rows.append({"kind": case["kind"], "truth": truth, "called": called, "effects": case["effects"],
                      "gap_sd": float(gap_sd), "out_of_library_sd": hidden_sd, "gap_detected": result.gap_detected,
+                     "gate_held_out_p": result.gate["held_out_p"], "gate_calibration_p": result.gate["calibration_p"],
+                     "worst_held_out": None if worst is None else str(worst["key"]),
+                     "worst_held_out_z": None if worst is None else float(worst["z"]),
                      "correct": (called == truth) if case["kind"] == "effect" else
                      (called == "none") if truth == "none" else (called == "unexplained"),
                      "shrink": result.shrink.get("shrink"),

@@ -64,3 +64,22 @@ def test_the_battery_runs_are_stored_and_reused(lab):
     fresh.progress = messages.append
     fresh.surrogate()
     assert any(f"{n} of {n} battery runs found in the store" in m for m in messages)
+
+
+def test_the_blind_benchmark_scores_its_cases_and_reuses_their_twins(lab):
+    from app.gap import blind_benchmark, draw_cases
+
+    messages = []
+    out = blind_benchmark(lab, 5, seed=7, executor=lab.executor, progress=messages.append)
+    rows = pd.DataFrame(out["case_rows"])
+    assert sorted(rows["kind"]) == sorted(["effect"] * 3 + ["null", draw_cases(lab, 5, 7)[4]["kind"]])
+    assert not out["failed_cases"]
+    null = rows[rows["truth"] == "none"]
+    assert out["n_null"] == 1 and out["null_false_positive_rate"] == float(null["gap_detected"].mean())
+    # a case's gate and its worst held-out response come with it: what flagged a false positive
+    held = set(rows["worst_held_out"])
+    assert held and not held & {"collision.restitution", "rebound.ratio_200mm"}  # calibration rows
+    assert ((rows["gate_held_out_p"] < 0.005) | (rows["gate_calibration_p"] < 0.005) == rows["gap_detected"]).all()
+    again = blind_benchmark(lab, 5, seed=7, executor=lab.executor, progress=messages.append)
+    assert "5 of 5 twins found in the store, 0 to simulate" in messages
+    pd.testing.assert_frame_equal(pd.DataFrame(again["case_rows"]), rows)  # the same twins, the same verdicts
