@@ -150,6 +150,8 @@ def test_the_save_button_writes_the_protocol_the_lab_runs_and_loading_it_sets_bo
     plain = DEFAULT_MATERIAL_CARD.read_bytes()
     try:
         upload(lab.c_upload, "calibrated.toml", plain + CALIBRATED_UNDER.encode())
+        lab.c_save.value = True  # unchanged: the card runs as it was calibrated, nothing to add
+        assert "protocol" not in tomllib.loads(lab.last_download[1].decode("utf-8"))
         lab.c_rolling.value = "epsd"
         lab.pile_lift.value, lab.pile_dt.value, lab.pile_settle.value = 0.01, 0.15, False
         lab.c_save.value = True

@@ -11,6 +11,7 @@ the engine's defaults.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Mapping
@@ -70,8 +71,14 @@ class CardProtocol:
         return replace(self, **{k: v for k, v in changes.items() if v is not None})
 
     def same_run(self, other: "CardProtocol") -> bool:
-        """Both run a pile the same way (wherever each was written)."""
-        return replace(self, origin="") == replace(other, origin="")
+        """Both run a pile the same way, wherever each was written (lengths that went through the
+        GUI's millimetres and back may differ in the last bit: equal to 1e-12)."""
+        mine, theirs = asdict(replace(self, origin="")), asdict(replace(other, origin=""))
+        mine |= mine.pop("geometry")
+        theirs |= theirs.pop("geometry")
+        return mine.keys() == theirs.keys() and all(
+            math.isclose(v, theirs[k], rel_tol=1e-12) if isinstance(v, float) else v == theirs[k]
+            for k, v in mine.items())
 
     def to_table(self, source: str) -> dict:
         """The card's [protocol] table that reads back as this protocol (of_card)."""
