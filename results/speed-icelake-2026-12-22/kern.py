@@ -17,7 +17,6 @@ sim.run(500)
 s, nl, wl = sim.state, sim.nlist, sim.walls
 mf, mt, mc = sim._mesh_out
 slots = hasattr(F, "SLOT_WIDTH")
-K = 300
 
 def per_call(fn, blocks=15, each=20):
     """The fastest of `blocks` blocks: the least disturbed by the host."""
