@@ -25,7 +25,7 @@ from typing import Callable
 import numba
 import numpy as np
 
-from dem.contact import P_VISCOUS_TIME, ContactModel, build_pair_table
+from dem.contact import P_BETA, P_TANGENT_ROOT, P_VISCOUS_TIME, ContactModel, build_pair_table
 from dem.effects import Air
 from dem.kernels.energy import hertz_elastic_energy
 from dem.kernels.forces import gather_walls_kick, kick_drift, pair_forces, wall_candidates
@@ -36,7 +36,7 @@ from dem.kernels.mesh import build_candidates, mesh_forces
 from dem.kernels.rigid import body_gather_kick, body_kick_drift
 from dem.materials import MaterialSet
 from dem.state import State
-from dem.timestep import check_timestep, critical_rayleigh_time
+from dem.timestep import check_timestep, clump_step_ratio, critical_rayleigh_time, rayleigh_time
 from dem.walls import WallSet
 
 HIST_WIDTH = 6
@@ -108,11 +108,14 @@ class Simulation:
         self.table = build_pair_table(materials, model)
         self._check_pairs()
         self.t_rayleigh = critical_rayleigh_time(state.radius, state.material, materials.materials)
+        # the critical time dt_fraction counts in: the Rayleigh time, shortened where a clump's
+        # rigid modes need less than its smallest sphere's (dem.timestep.clump_step_ratio)
+        self.t_critical = min(self.t_rayleigh, self._clump_critical_time())
         if dt is None:
             if not (0 < dt_fraction <= 1):
                 raise ValueError(f"dt_fraction {dt_fraction} must lie in (0, 1]")
-            dt = dt_fraction * self.t_rayleigh
-        check_timestep(dt, self.t_rayleigh)
+            dt = dt_fraction * self.t_critical
+        check_timestep(dt, self.t_critical, clumps=self.t_critical < self.t_rayleigh)
         self.dt = float(dt)
         self.skin = float(skin) if skin is not None else 0.3 * 2.0 * float(state.radius.min())
         if self.skin <= 0:
@@ -143,6 +146,34 @@ class Simulation:
             for b in used + wall_mats:
                 if self.table[a, b, 0] == 0.0:
                     raise ValueError(f"no contact parameters for pair {names[a]}-{names[b]}: add them to the material card")
+
+    def _clump_critical_time(self) -> float:
+        """Smallest T_R(material, smallest sphere) x clump_step_ratio over the clumps, damped as
+        against the most dissipative partner present (inf without clumps). Ratios are a shape's,
+        so each shape (up to scale) is analysed once."""
+        s, b = self.state, self.bodies
+        if not b.n:
+            return math.inf
+        partners = sorted(set(int(m) for m in np.unique(s.material)) | set(int(m) for m in self.walls.mat)
+                          | set(int(m) for m in self.walls.mesh_mat))
+        order = np.argsort(s.body, kind="stable")
+        first = np.searchsorted(s.body[order], np.arange(b.n + 1))
+        ratios: dict = {}
+        best = math.inf
+        for body in range(b.n):
+            rows = order[first[body]:first[body + 1]]
+            i = int(s.material[rows[0]])
+            mat = self.materials.materials[i]
+            r_max = float(s.radius[rows].max())
+            rho = mat.density_kg_m3
+            key = (i, np.round(s.offset[rows] / r_max, 9).tobytes(), np.round(s.radius[rows] / r_max, 9).tobytes(),
+                   round(b.mass[body] / (rho * r_max**3), 9), np.round(b.inertia[body] / (rho * r_max**5), 9).tobytes())
+            if key not in ratios:
+                ratios[key] = min(clump_step_ratio(s.offset[rows], s.radius[rows], b.mass[body], b.inertia[body], rho,
+                                                   self.table[i, j, P_BETA], self.table[i, j, P_TANGENT_ROOT] ** 2,
+                                                   self.model.force_velocity) for j in partners)
+            best = min(best, ratios[key] * rayleigh_time(float(s.radius[rows].min()), mat))
+        return best
 
     # ---- air drag ----------------------------------------------------------------------
     def _half_rho_cd(self) -> float:
@@ -362,8 +393,9 @@ class Simulation:
                 self._restore(good)
                 raise SimulationDiverged(
                     f"run diverged by step {bad_step}: {problem}. Rolled back to the last good state (step "
-                    f"{self.step_count}). Reduce dt_fraction (dt now {self.dt:.3g} s, {self.dt / self.t_rayleigh:.0%} of "
-                    f"the Rayleigh time) or check the material moduli and initial overlaps.{self._damping_hint()}",
+                    f"{self.step_count}). Reduce dt_fraction (dt now {self.dt:.3g} s, {self.dt / self.t_critical:.0%} of "
+                    f"the critical time{' (the Rayleigh time, shortened for clumps)' if self.t_critical < self.t_rayleigh else ''}"
+                    f") or check the material moduli and initial overlaps.{self._damping_hint()}",
                     self.state.copy(), self.step_count)
             good = self._snapshot()
             if until is not None and until(self):

@@ -407,6 +407,15 @@ def test_the_force_velocity_is_its_own_rig_and_its_card_says_so(tmp_path):
     assert CardProtocol.of_path(DEFAULT_MATERIAL_CARD).force_velocity == "predicted"
 
 
+def test_clump_piles_made_before_the_clumps_critical_time_are_not_reused_and_seed_piles_are():
+    # clump piles step in the clumps' critical time since 2026-12-22 (dem.timestep.clump_step_ratio):
+    # a store's older stalk or mixture piles ran at a step that can blow up, so their fingerprint
+    # changes; a seed pile has no clumps, its step is unchanged and its stores stay valid
+    assert "critical_time" not in load_calibration_config("seed").simulator.settings()
+    for component in ("cluster", "stalk", "mixture"):
+        assert load_calibration_config(component).simulator.settings()["critical_time"] == "clump-aware"
+
+
 def test_a_pile_from_a_calibrated_card_runs_the_rolling_model_it_was_calibrated_with(tmp_path):
     # the pile command used 'edem' whatever the card said: a card calibrated under edem-hold
     # would have been run under another torque law, with no message

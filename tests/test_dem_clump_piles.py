@@ -1,5 +1,5 @@
 """Piles of clusters, of stalks and of the three-component mixture form on the lifting-cylinder
-rig through each component's calibration set-up (small and quick: about a hundred clumps)."""
+rig through each component's calibration set-up (small and quick: fifty to a hundred clumps)."""
 import math
 
 import numpy as np
@@ -9,7 +9,7 @@ from dem.rigs.calibration import load_calibration_config
 
 QUICK = {"fill_time_s": 0.25, "lift_speed_m_s": 0.05, "lift_height_m": 0.0, "rest_max_s": 0.3}  # lift: just clear the fill
 CASES = {"cluster": (100, {"cylinder_inner_diameter_m": 0.07, "cylinder_height_m": 0.16, "fill_top_m": 0.15}),
-         "stalk": (100, {"cylinder_inner_diameter_m": 0.08, "cylinder_height_m": 0.16, "fill_top_m": 0.15}),
+         "stalk": (50, {"cylinder_inner_diameter_m": 0.08, "cylinder_height_m": 0.16, "fill_top_m": 0.15}),
          "mixture": (300, {"cylinder_inner_diameter_m": 0.08, "cylinder_height_m": 0.16, "fill_top_m": 0.15})}
 
 
@@ -46,7 +46,7 @@ def test_a_cluster_pile_forms_and_its_angles_are_reported(one_thread):
 
 @pytest.mark.parametrize("component", ["stalk", "mixture"])
 def test_stalk_and_mixture_pours_come_to_rest_on_the_plate(component, one_thread):
-    # a hundred stalks lifted from an 80 mm cylinder spread into one layer, and 300 particles of
+    # fifty stalks lifted from an 80 mm cylinder spread into one layer, and 300 particles of
     # the mixture into a low mound: they settle, whole, but are too low to read (reported as nan)
     result, pour = poured_pile(component)
     if component == "mixture":

@@ -30,7 +30,9 @@ def _spin(longgu31, axis, periods=40):
     L = np.full(3, 1e-3 * omega) * moments
     L[axis] = omega * moments[axis]
     bodies.L[0] = L
-    sim = Simulation(st, longgu31, ContactModel(), gravity=(0, 0, 0), bodies=bodies)
+    # no contacts, so the largest step allowed: the clumps' critical time (dem.timestep.clump_step_ratio)
+    # assumes contacts this body never has
+    sim = Simulation(st, longgu31, ContactModel(), gravity=(0, 0, 0), bodies=bodies, dt_fraction=0.4)
     e0, l0 = bodies.kinetic_energy(), np.linalg.norm(bodies.L[0])
     steps_per_period = int(2 * np.pi / omega / sim.dt)
     energies, body_l = [], []

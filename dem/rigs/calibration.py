@@ -178,9 +178,11 @@ class PileSimulator:
             "contact_set": self.contact_set, "fixed": [list(x) for x in self.fixed],
             "geometry": _fingerprinted_geometry(self.geometry), "rolling": self.rolling, "dt_fraction": self.dt_fraction,
             "radius_sd_m": self.radius_sd_m, "mixture": mixture,
-        } | ({} if self.force_velocity == "predicted" else {"force_velocity": self.force_velocity})
-        # (written only when it is not the default the older stores were made with, so that
-        # their fingerprints still match)
+        } | ({} if self.force_velocity == "predicted" else {"force_velocity": self.force_velocity}) \
+          | ({} if self.component == "seed" else {"critical_time": "clump-aware"})
+        # (each written only where it is not what the older stores were made with, so that their
+        # fingerprints still match: clump piles step in the clumps' critical time since
+        # 2026-12-22, dem.timestep.clump_step_ratio, and their older piles are not reused)
 
     def contact_model(self) -> ContactModel:
         return ContactModel(rolling=self.rolling, force_velocity=self.force_velocity)
