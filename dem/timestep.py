@@ -135,13 +135,14 @@ def rigid_contact_matrices(points_m: np.ndarray, normals: np.ndarray, k_normal: 
     return stiff, damp
 
 
-def exposed_contact_points(centres_m: np.ndarray, radii_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def exposed_contact_points(centres_m: np.ndarray, radii_m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The points c_i + r_i d (d = +-x, +-y, +-z of the body frame) that lie outside every other
-    sphere of the clump, with their normals d: where a neighbour or a wall can touch it."""
+    sphere of the clump: where a neighbour or a wall can touch it. Returns the points, their
+    normals d and the index i of the sphere each lies on."""
     c = np.asarray(centres_m, dtype=np.float64).reshape(-1, 3)
     r = np.asarray(radii_m, dtype=np.float64).reshape(-1)
     dirs = np.vstack([np.eye(3), -np.eye(3)])
-    points, normals = [], []
+    points, normals, owners = [], [], []
     for i in range(c.shape[0]):
         for d in dirs:
             p = c[i] + r[i] * d
@@ -150,7 +151,8 @@ def exposed_contact_points(centres_m: np.ndarray, radii_m: np.ndarray) -> tuple[
             if np.all(gap > -1e-9 * r[i]):
                 points.append(p)
                 normals.append(d)
-    return np.array(points), np.array(normals)
+                owners.append(i)
+    return np.array(points), np.array(normals), np.array(owners, dtype=np.int64)
 
 
 def clump_step_ratio(centres_m: np.ndarray, radii_m: np.ndarray, mass_kg: float, principal_moments_kg_m2,
@@ -170,8 +172,7 @@ def clump_step_ratio(centres_m: np.ndarray, radii_m: np.ndarray, mass_kg: float,
         raise ValueError("a clump needs a positive mass, moments, density and radii")
 
     def limit(centres, radii, m, moment3, velocity):
-        pts, nrm = exposed_contact_points(centres, radii)
-        owner = [int(np.argmin(np.linalg.norm(centres + radii[:, None] * d - p, axis=1))) for p, d in zip(pts, nrm)]
+        pts, nrm, owner = exposed_contact_points(centres, radii)
         stiff, damp = rigid_contact_matrices(pts, nrm, radii[owner], tangent_ratio, m, beta)
         return verlet_step_limit(np.r_[m, m, m, moment3], stiff, damp, velocity)
 

@@ -105,11 +105,13 @@ def _sphere_limit_at_same_overlap(longgu31, g):
 
 def test_a_chain_is_touched_around_its_spheres_but_not_where_they_overlap():
     t = stalk_template(6e-3, 1.5e-3)
-    points, normals = exposed_contact_points(t.centres_m, t.radii_m)
+    points, normals, owners = exposed_contact_points(t.centres_m, t.radii_m)
     n = len(t.radii_m)
-    # four sides of every sphere, and the two ends along the axis
+    # four sides of every sphere, and the two ends along the axis, on the two end spheres
     assert len(points) == 4 * n + 2
-    assert np.sum(np.abs(normals[:, 0]) == 1) == 2
+    ends = np.abs(normals[:, 0]) == 1
+    assert sorted(owners[ends]) == [0, n - 1]
+    assert np.allclose(np.linalg.norm(points - t.centres_m[owners], axis=1), t.radii_m[owners])
 
 
 def test_a_one_sphere_clump_needs_a_free_spheres_step_and_longer_stalks_need_less(longgu31):

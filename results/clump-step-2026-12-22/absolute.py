@@ -14,9 +14,8 @@ def limit(centres, radii, m, moments, name, eps, fv):
     mat = mats.material(name)
     E, G = effective_moduli(mat.poisson_ratio, mat.youngs_modulus_pa, steel.poisson_ratio, steel.youngs_modulus_pa)
     beta = damping_ratio_from_restitution(mats.pair(name, "steel").restitution)
-    pts, nrm = exposed_contact_points(centres, radii)
-    k = np.array([2 * E * math.sqrt(radii[np.argmin(np.linalg.norm(centres + radii[:, None] * d - p, axis=1))] ** 2 * eps)
-                  for p, d in zip(pts, nrm)])
+    pts, nrm, owner = exposed_contact_points(centres, radii)
+    k = 2 * E * np.sqrt(radii[owner] ** 2 * eps)
     K, C = rigid_contact_matrices(pts, nrm, k, 4 * G / E, m, beta)
     return verlet_step_limit(np.r_[m, m, m, moments], K, C, fv) / rayleigh_time(float(radii.min()), mat)
 
