@@ -48,6 +48,14 @@ def test_every_pair_parameter_with_its_measured_range():
     assert seed_seed["static_friction"].value == 0.55 and seed_seed["static_friction"].measured == (0.48, 0.72)
 
 
+def test_a_pile_step_the_engine_would_refuse_is_refused_by_the_settings_first():
+    # the engine refuses a step above 40% of the critical time; the Pile tab's settings say so
+    # before a run starts, rather than letting it fail in the engine process
+    PileSettings(n_particles=50, dt_fraction=0.4).validate()
+    with pytest.raises(ValueError, match="critical time: choose 0 < f <= 0.4"):
+        PileSettings(n_particles=50, dt_fraction=0.45).validate()
+
+
 def test_rejected_value_keeps_the_set_and_presets_set_card_values():
     c = ContactsModel()
     with pytest.raises(ValueError, match="outside"):

@@ -28,6 +28,7 @@ from app.gui.engine_host import Frame, RunSpec, make_host
 from dem.contact import ContactModel
 from dem.materials import MaterialSet
 from dem.rigs.lifting_cylinder import DEFAULT_DT_FRACTION, LiftingCylinderGeometry, PileResult, Pour
+from dem.timestep import MAX_RAYLEIGH_FRACTION
 
 STATES = ("idle", "running", "paused", "done", "stopped", "error")
 MAX_RECORDING_BYTES = 64 * 1024 * 1024
@@ -80,8 +81,9 @@ class PileSettings:
                              "choose component 'seed'")
         if self.threads is not None and not 1 <= int(self.threads) <= 256:
             raise ValueError(f"engine threads {self.threads}: choose 1 or more (or leave it to the engine)")
-        if not 0 < self.dt_fraction <= 0.5:
-            raise ValueError(f"timestep fraction {self.dt_fraction} of the Rayleigh time: choose 0 < f <= 0.5")
+        if not 0 < self.dt_fraction <= MAX_RAYLEIGH_FRACTION:
+            raise ValueError(f"timestep fraction {self.dt_fraction} of the critical time: choose 0 < f <= "
+                             f"{MAX_RAYLEIGH_FRACTION} (above it the engine refuses the step)")
         self.geometry().validate()
 
 

@@ -456,9 +456,10 @@ class ReposeLab:
             self.pile_clear = g.add_checkbox("End the lift once clear", s.lift_until_clear,
                                              hint="stop lifting once the cylinder has cleared every particle "
                                                   "(lifting on changes nothing); off: the whole lift height")
-            self.pile_dt = g.add_number("Timestep (× Rayleigh time)", s.dt_fraction, min=0.01, max=0.5, step=0.01,
-                                        hint="EDEM's rolling torque creeps with the step: a calibrated card's "
-                                             "values hold at the step it names")
+            self.pile_dt = g.add_number("Timestep (× critical time)", s.dt_fraction, min=0.01, max=0.4, step=0.01,
+                                        hint="of the Rayleigh time, shortened for clumps whose rigid modes need "
+                                             "less (stalks: about a third). EDEM's rolling torque creeps with the "
+                                             "step: a calibrated card's values hold at the step it names")
         self._pile_base = s
         self._show_card_protocol()
         self.pile_run = g.add_button("Run", icon=viser.Icon.PLAYER_PLAY, color="green")
