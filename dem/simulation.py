@@ -255,6 +255,10 @@ class Simulation:
         self.nlist = nl
         self._x_ref = s.x.copy()
         self._set_sphere_drag()
+        # a runaway makes the list rebuild every few steps: read the bound at each rebuild too,
+        # so a spike shorter than divergence_check_every is not missed (a clump's blow-up once
+        # lasted 50 steps; README "Clumps need a shorter step")
+        self._runaway = self._divergence()
 
     def _rebuild_mesh_candidates(self, old) -> None:
         s, wl = self.state, self.walls
@@ -384,10 +388,12 @@ class Simulation:
         done = 0
         while done < n_steps:
             chunk = min(check_every, n_steps - done)
-            for _ in range(chunk):
+            taken = 0
+            while taken < chunk and not self._runaway:
                 self._step()
-            done += chunk
-            problem = self._divergence()
+                taken += 1
+            done += taken
+            problem = self._runaway or self._divergence()
             if problem:
                 bad_step = self.step_count
                 self._restore(good)

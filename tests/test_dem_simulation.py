@@ -25,6 +25,19 @@ def test_unsafe_timestep_is_refused_with_the_limit(longgu31):
     assert sim.dt == pytest.approx(0.4 * sim.t_rayleigh)
 
 
+def test_a_speed_spike_between_the_periodic_checks_is_caught_at_a_rebuild(longgu31):
+    # a seed thrown up at 0.6 m/s falls below the 0.5 m/s bound within 0.01 s, long before the
+    # periodic check (every million steps) reads it; but it moves half a skin in a few steps,
+    # and the rebuild that follows reads the bound
+    st = spheres([[0.0, 0.0, 0.01]], R, 1200.0, longgu31.index("seed"), v=[[0.0, 0.0, 0.6]])
+    sim = Simulation(st, longgu31, ContactModel(), max_speed_m_s=0.7, divergence_check_every=10**6)
+    sim.max_speed_m_s = 0.5
+    with pytest.raises(SimulationDiverged, match=r"by step \d{1,3}: a particle reached 0.59\d m/s, beyond the bound 0.5") as err:
+        sim.run(5000)
+    assert err.value.last_good_step == 0 and sim.step_count == 0  # rolled back to the start of the chunk
+    assert err.value.last_good_state.v[0, 2] == pytest.approx(0.6)
+
+
 def test_divergence_stops_the_run_and_keeps_the_last_good_state(longgu31):
     st = _column(longgu31)
     sim = Simulation(st, longgu31, ContactModel(), walls=[Plane([0, 0, 0], [0, 0, 1])], max_speed_m_s=0.5)
