@@ -258,7 +258,8 @@ class Simulation:
         # a runaway makes the list rebuild every few steps: read the bound at each rebuild too,
         # so a spike shorter than divergence_check_every is not missed (a clump's blow-up once
         # lasted 50 steps; README "Clumps need a shorter step")
-        self._runaway = self._divergence()
+        v2 = float(np.einsum("ij,ij->i", s.v, s.v).max())
+        self._runaway = "" if v2 <= self.max_speed_m_s**2 else self._divergence()  # (NaN fails <= too)
 
     def _rebuild_mesh_candidates(self, old) -> None:
         s, wl = self.state, self.walls
