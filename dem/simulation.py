@@ -401,13 +401,16 @@ class Simulation:
                 raise SimulationDiverged(
                     f"run diverged by step {bad_step}: {problem}. Rolled back to the last good state (step "
                     f"{self.step_count}). Reduce dt_fraction (dt now {self.dt:.3g} s, {self.dt / self.t_critical:.0%} of "
-                    f"the critical time{' (the Rayleigh time, shortened for clumps)' if self.t_critical < self.t_rayleigh else ''}"
-                    f") or check the material moduli and initial overlaps.{self._damping_hint()}",
+                    f"the critical time{self._critical_time_note()}) or check the material moduli and initial "
+                    f"overlaps.{self._damping_hint()}",
                     self.state.copy(), self.step_count)
             good = self._snapshot()
             if until is not None and until(self):
                 break
         return done
+
+    def _critical_time_note(self) -> str:
+        return " (the Rayleigh time, shortened for clumps)" if self.t_critical < self.t_rayleigh else ""
 
     def _damping_hint(self) -> str:
         """Strong viscous damping narrows the stable step, twice as much with the predicted

@@ -876,7 +876,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("--refine-rounds", type=int,
                         help="most refinement rounds after a missed verification: pool, refit, solve, verify with "
                              "new seeds (default 1; 0 turns it off)")
-    parser.add_argument("--dt-fraction", type=float, help="timestep as a fraction of the critical time (the Rayleigh time, shortened for clumps)")
+    parser.add_argument("--dt-fraction", type=float,
+                        help="timestep as a fraction of the critical time (the Rayleigh time, shortened for clumps)")
     parser.add_argument("--n-steps", type=int, help="initial steps of the ascent (paper: 5)")
     parser.add_argument("--max-steps", type=int, help="longest ascent path")
     parser.add_argument("--extend-by", type=int, help="steps added per extension of the path")

@@ -58,7 +58,8 @@ def add_arguments(parser) -> None:
     parser.add_argument("--radius-sd-mm", type=float, default=0.0, help="standard deviation of seed radii (normal, truncated at 2 sd)")
     parser.add_argument("--sides", type=int, default=8, help="azimuthal sides the angle is read on (>= 4)")
     parser.add_argument("--dt-fraction", type=float, default=None,
-                        help="timestep as a fraction of the critical time (the Rayleigh time, shortened for clumps; default: the one a calibrated card was "
+                        help="timestep as a fraction of the critical time (the Rayleigh time, shortened for clumps; "
+                             "default: the one a calibrated card was "
                              f"calibrated at, else {DEFAULT_DT_FRACTION})")
     parser.add_argument("--threads", type=int, default=None)
     parser.add_argument("--snapshot", default=None, help="write the final pile (.vtk, .ply or .npz)")
