@@ -31,7 +31,7 @@ def test_a_speed_spike_between_the_periodic_checks_is_caught_at_a_rebuild(longgu
     # and the rebuild that follows reads the bound
     st = spheres([[0.0, 0.0, 0.01]], R, 1200.0, longgu31.index("seed"), v=[[0.0, 0.0, 0.6]])
     sim = Simulation(st, longgu31, ContactModel(), max_speed_m_s=0.7, divergence_check_every=10**6)
-    sim.max_speed_m_s = 0.5
+    sim.max_speed_m_s = 0.5  # lowered after the set-up's own rebuild, so a rebuild of the run must catch it
     with pytest.raises(SimulationDiverged, match=r"by step \d{1,3}: a particle reached 0.59\d m/s, beyond the bound 0.5") as err:
         sim.run(5000)
     assert err.value.last_good_step == 0 and sim.step_count == 0  # rolled back to the start of the chunk
