@@ -136,12 +136,17 @@ class Simulation:
         self._rebuild()
 
     # ---- set-up checks -------------------------------------------------------------------
+    def _materials_present(self) -> tuple[list[int], list[int]]:
+        """Material indices of the particles, and of the walls and meshes."""
+        used = sorted(set(int(m) for m in np.unique(self.state.material)))
+        walls = sorted(set(int(m) for m in self.walls.mat) | set(int(m) for m in self.walls.mesh_mat))
+        return used, walls
+
     def _check_pairs(self):
         names = [m.name for m in self.materials.materials]
-        used = sorted(set(int(m) for m in np.unique(self.state.material)))
+        used, wall_mats = self._materials_present()
         if max(used) >= len(names) or min(used) < 0:
             raise ValueError(f"particle material index out of range 0..{len(names) - 1}")
-        wall_mats = sorted(set(int(m) for m in self.walls.mat) | set(int(m) for m in self.walls.mesh_mat))
         for a in used:
             for b in used + wall_mats:
                 if self.table[a, b, 0] == 0.0:
@@ -154,8 +159,7 @@ class Simulation:
         s, b = self.state, self.bodies
         if not b.n:
             return math.inf
-        partners = sorted(set(int(m) for m in np.unique(s.material)) | set(int(m) for m in self.walls.mat)
-                          | set(int(m) for m in self.walls.mesh_mat))
+        partners = sorted(set().union(*self._materials_present()))
         order = np.argsort(s.body, kind="stable")
         first = np.searchsorted(s.body[order], np.arange(b.n + 1))
         ratios: dict = {}

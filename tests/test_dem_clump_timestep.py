@@ -40,15 +40,20 @@ def test_a_free_motion_beside_a_contact_leaves_the_contacts_limit():
         verlet_step_limit(np.array([m]), np.zeros((1, 1)), np.zeros((1, 1)))
 
 
+def _stalk_against(longgu31, partner="steel"):
+    """(E*, G*, beta) of the stalk's pair with `partner`, as the pair table has them."""
+    stalk, other = longgu31.material("stalk"), longgu31.material(partner)
+    e_star, g_star = effective_moduli(stalk.poisson_ratio, stalk.youngs_modulus_pa, other.poisson_ratio,
+                                      other.youngs_modulus_pa)
+    return e_star, g_star, damping_ratio_from_restitution(longgu31.pair("stalk", partner).restitution)
+
+
 def _pressed_stalk(longgu31, g):
     """A 12 x 1.5 mm stalk (24 spheres) lying along x on the steel plate under gravity g, every
     sphere at the Hertz overlap of its share of the weight; and the linearised step limit of its
     six rigid modes on those 24 contacts (m* = the body's mass, the half-kicked velocity that
     clump spheres see: dem/kernels/rigid.py)."""
-    stalk, steel = longgu31.material("stalk"), longgu31.material("steel")
-    e_star, g_star = effective_moduli(stalk.poisson_ratio, stalk.youngs_modulus_pa, steel.poisson_ratio,
-                                      steel.youngs_modulus_pa)
-    beta = damping_ratio_from_restitution(longgu31.pair("stalk", "steel").restitution)
+    e_star, g_star, beta = _stalk_against(longgu31)
     t = stalk_template(12e-3, 1.5e-3)
     n, r = len(t.radii_m), float(t.radii_m[0])
     delta = (3 * t.mass_kg * g / n / (4 * e_star * math.sqrt(r))) ** (2 / 3)
@@ -92,11 +97,8 @@ def test_a_stalk_pressed_on_the_plate_goes_unstable_where_its_linearised_step_sa
 def _sphere_limit_at_same_overlap(longgu31, g):
     t, height, _ = _pressed_stalk(longgu31, g)
     r = float(t.radii_m[0])
-    stalk, steel = longgu31.material("stalk"), longgu31.material("steel")
-    e_star, g_star = effective_moduli(stalk.poisson_ratio, stalk.youngs_modulus_pa, steel.poisson_ratio,
-                                      steel.youngs_modulus_pa)
-    beta = damping_ratio_from_restitution(longgu31.pair("stalk", "steel").restitution)
-    m = stalk.density_kg_m3 * 4 / 3 * math.pi * r**3
+    e_star, g_star, beta = _stalk_against(longgu31)
+    m = longgu31.material("stalk").density_kg_m3 * 4 / 3 * math.pi * r**3
     k_n = 2 * e_star * math.sqrt(r * (r - height))
     stiffness, damping = rigid_contact_matrices([[0.0, 0.0, -height]], [[0.0, 0.0, -1.0]], [k_n], 4 * g_star / e_star,
                                                 m, beta)
@@ -115,11 +117,8 @@ def test_a_chain_is_touched_around_its_spheres_but_not_where_they_overlap():
 
 
 def test_a_one_sphere_clump_needs_a_free_spheres_step_and_longer_stalks_need_less(longgu31):
-    stalk, steel = longgu31.material("stalk"), longgu31.material("steel")
-    e_star, g_star = effective_moduli(stalk.poisson_ratio, stalk.youngs_modulus_pa, steel.poisson_ratio,
-                                      steel.youngs_modulus_pa)
-    beta = damping_ratio_from_restitution(longgu31.pair("stalk", "steel").restitution)
-    r, rho = 0.75e-3, stalk.density_kg_m3
+    e_star, g_star, beta = _stalk_against(longgu31)
+    r, rho = 0.75e-3, longgu31.material("stalk").density_kg_m3
     m = rho * 4 / 3 * math.pi * r**3
     one = clump_step_ratio(np.zeros((1, 3)), [r], m, np.full(3, 0.4 * m * r * r), rho, beta, 4 * g_star / e_star,
                            force_velocity="half-step")
@@ -162,18 +161,13 @@ def test_a_pile_with_stalks_counts_its_step_in_the_longest_stalks_critical_time(
     sim = Simulation(state, longgu31, ContactModel(), walls=plate, bodies=bodies)
     # the 12 mm stalk sets it, damped as against its most dissipative partner: the steel plate
     # (e 0.41), the seeds (stalk-seed e 0.36) or another stalk (0.39)
-    stalk = longgu31.material("stalk")
     own = {}
     for partner in ("steel", "seed", "stalk"):
-        pair = longgu31.pair("stalk", partner)
-        other = longgu31.material(partner)
-        e_star, g_star = effective_moduli(stalk.poisson_ratio, stalk.youngs_modulus_pa, other.poisson_ratio,
-                                          other.youngs_modulus_pa)
+        e_star, g_star, beta = _stalk_against(longgu31, partner)
         t = templates[1]
         own[partner] = clump_step_ratio(t.centres_m, t.radii_m, t.mass_kg, t.principal_moments_kg_m2,
-                                        t.density_kg_m3, damping_ratio_from_restitution(pair.restitution),
-                                        4 * g_star / e_star)
-    expected = min(own.values()) * rayleigh_time(0.75e-3, stalk)
+                                        t.density_kg_m3, beta, 4 * g_star / e_star)
+    expected = min(own.values()) * rayleigh_time(0.75e-3, longgu31.material("stalk"))
     assert sim.t_critical == pytest.approx(min(expected, sim.t_rayleigh), rel=1e-6)
     assert sim.t_critical < 0.5 * sim.t_rayleigh
     assert sim.dt == pytest.approx(0.2 * sim.t_critical)
