@@ -125,13 +125,34 @@ def test_free_fall_in_vacuum_and_in_air(spec, longgu31):
     assert in_air > 1.02 * math.sqrt(2.0 / 9.81)
 
 
-def test_poured_density_is_a_random_packing_and_differs_by_seed(spec, longgu31):
+def test_poured_density_is_a_random_packing_and_differs_by_seed(longgu31):
+    # Frictional spheres pack at random between the loose limit, 0.536 as friction grows without
+    # bound (Song, Wang & Makse, Nature 453, 629, 2008), and random close packing, 0.64 (Scott &
+    # Kilgour 1969: 0.637), which frictionless ones reach. The cup's central region is about four
+    # diameters wide: over four seeds the frictionless solid fraction scattered by 0.015 (sd,
+    # results/dense-pour-2026-12-22/test_size.txt), so the four-seed mean is held to 0.64 within
+    # 0.03, four of its sds.
+    from dem.contact import ContactModel
+
     rho_s = longgu31.material("seed").density_kg_m3
-    a = discharge.bulk_density(spec, n=400, cup_diameter_m=0.012, seed=0)
-    b = discharge.bulk_density(spec, n=400, cup_diameter_m=0.012, seed=1)
-    assert 0.5 < a / rho_s < 0.7 and 0.5 < b / rho_s < 0.7
-    assert a != b
-    assert discharge.bulk_density(spec, n=400, cup_diameter_m=0.012, seed=0) == a  # deterministic
+    frictionless = longgu31
+    for pair in (("seed", "seed"), ("seed", "steel")):
+        for parameter in ("static_friction", "rolling_friction"):
+            frictionless = frictionless.with_pair_value(*pair, parameter, 0.0)
+    model = ContactModel(force_velocity="half-step")
+    fraction = lambda materials, seed, fill="random": discharge.bulk_density(
+        ModelSpec(materials, model), n=400, cup_diameter_m=0.012, seed=seed, fill=fill) / rho_s
+    card = [fraction(longgu31, seed) for seed in range(2)]
+    assert all(0.536 < phi < 0.64 for phi in card), card
+    assert card[0] != card[1] and fraction(longgu31, 0) == card[0]  # seeded, deterministic
+    smooth = np.mean([fraction(frictionless, seed) for seed in range(4)])
+    assert smooth == pytest.approx(0.64, abs=0.03) and smooth > max(card)
+    # the lattice fill, which a held cup never lets topple, is no pour: a column of stacked
+    # seeds, looser than any random packing (a square lattice 2.1 radii wide, its layers
+    # closed up, holds pi/6 (2/2.1)^2 = 0.475)
+    assert fraction(longgu31, 0, fill="lattice") < 0.5
+    with pytest.raises(ValueError, match="unknown fill"):
+        fraction(longgu31, 0, fill="hexagonal")
 
 
 def test_discharge_is_within_a_factor_two_of_beverloo(spec, longgu31):

@@ -126,6 +126,7 @@ def test_the_viscoelastic_pour_that_diverged_with_the_predicted_velocity_runs_wi
              "seed-steel.rolling_friction": 0.03539038734964924, "seed-steel.restitution": 0.453704692666125}
     spec = ModelSpec(apply_parameters(load_material_card(), theta), ContactModel(force_velocity="half-step"))
     spec = with_effect(spec, "viscoelastic", 1.7819599178897653e-05)
-    density = bulk_density(spec, n=700, cup_diameter_m=0.014, seed=2004, dt_fraction=0.3)
+    # that pour started on the lattice (protocol 2; the bulk rigs now fill at random)
+    density = bulk_density(spec, n=700, cup_diameter_m=0.014, seed=2004, dt_fraction=0.3, fill="lattice")
     # a random loose packing of spheres (0.55-0.64) of the seed's 1,200 kg/m^3
     assert 0.55 * 1200 < density < 0.64 * 1200

@@ -192,10 +192,11 @@ FREE_FALL_SD = (0.002, "estimate: release and landing each read to +-1 frame of 
 AOR_SETUPS = (("paper", 0.020, 0.05, 1200, 3000),   # the paper's test (the LIGGGHTS peer run's geometry)
               ("slow", 0.020, 0.01, 1200, 3000),    # the same lifted five times slower
               ("wide", 0.040, 0.05, 2400, 6000))    # a cylinder twice as wide, twice the seeds
-# The bulk tests step at 0.2 T_R with the half-step force velocity (BatterySimulator's default):
-# their central set's bulk density then reads 576 / 584 kg/m^3 (seeds 0 / 1) against 588 / 584 at
-# 0.1, where the predicted velocity at the 0.3 used before read 720 / 732 (README, "The velocity
-# the damping sees"). Cohesive specs step at 0.1 (ModelSpec.dt_fraction).
+# The bulk tests step at 0.2 T_R with the half-step force velocity (BatterySimulator's default).
+# Cohesive specs step at 0.1 (ModelSpec.dt_fraction). (Under protocol 2 the central set's bulk
+# density read 576 / 584 kg/m^3 at 0.2 and 720 / 732 with the predicted velocity at 0.3: README,
+# "The velocity the damping sees". Both were the lattice fill, standing or toppled; protocol 3
+# fills at random: README, "The bulk rigs measured a lattice".)
 BULK_DT_FRACTION = 0.2
 AOR_RUN = {"small": dict(fill_time_s=0.12, rest_max_s=0.20), "real": dict(fill_time_s=0.40, rest_max_s=0.50)}
 # The pile is read as dem.measure reads it, on 8 sides, but with its toe where the surface stands
@@ -340,7 +341,8 @@ TESTS: dict[str, LabTest] = _build_tests()
 # The battery's protocol version: part of every stored run's stage (app/gap.py), so a store
 # filled under an earlier protocol is not mixed with new runs. Bump it when a rig's protocol
 # changes what a run returns. 2: half-step force velocity, bulk tests at 0.2 T_R (was 0.3).
-PROTOCOL = 2
+# 3: the bulk tests fill their containers at random, not on the lattice (dem/rigs/discharge.py).
+PROTOCOL = 3
 # the paper's calibration evidence: its angle of repose and its single-particle tests
 # (the paper's drop test used one height, which it does not give: the middle one here; the other
 # heights are held out, where a speed-dependent restitution shows)

@@ -1,9 +1,16 @@
 """Bulk rigs under a model spec (dem.effects.ModelSpec): the poured bulk density in a cup and
 the mass discharge rate through a circular orifice in a flat-bottomed container.
 
-Both pour the spec's seeds (dem.effects.seed_pour: its size spread and elongation) the way the
-lifting-cylinder rig fills its cylinder: on a jittered lattice inside the container
-(dem.rigs.lifting_cylinder.pack_cylinder), from which they fall and settle.
+Both pour the spec's seeds (dem.effects.seed_pour: its size spread and elongation) from random
+places in the container (dem.rigs.lifting_cylinder.random_pack_cylinder, a fill at a solid
+fraction of 0.30), from which they fall and settle.
+
+Why not the lattice the lifting cylinder fills by default: in a container that never lets go of
+its fill, a lattice's seeds stand one on another and stay there. At the calibrated contact
+parameters the cup's bed settled 0.008 seed diameters (median) away from the lattice it started
+on, a column of stacks at a solid fraction of 0.48, and it toppled into a packing at 0.57 only
+at random, at the lowest rolling and wall friction (results/dense-pour-2026-12-22/). Dropped
+from random places, the seeds pack as poured ones do, whatever the friction.
 """
 from __future__ import annotations
 
@@ -12,7 +19,7 @@ import math
 import numpy as np
 
 from dem.effects import ModelSpec, seed_pour
-from dem.rigs.lifting_cylinder import build_particles, pack_cylinder
+from dem.rigs.lifting_cylinder import build_particles, pack_cylinder, random_pack_cylinder
 from dem.rigs.specimen import seed_radius_m, simulation
 from dem.walls import Cylinder, Plane, TriangleMesh
 
@@ -42,16 +49,24 @@ def annulus_mesh(inner_radius_m: float, outer_radius_m: float, segments: int = 9
     return trimesh.Trimesh(vertices=vertices, faces=faces, process=False)
 
 
+FILLS = ("random", "lattice")
+
+
 def pour_settle(spec: ModelSpec, n: int, container_radius_m: float, walls, seed: int, dt_fraction: float,
-                settle_max_s: float = 0.3, settle_ke_ratio: float = 1e-3, bottom_m: float = 0.001):
+                settle_max_s: float = 0.3, settle_ke_ratio: float = 1e-3, bottom_m: float = 0.001,
+                fill: str = "random"):
     """Pour n seeds of the spec into a cylinder of `container_radius_m` (walls given, the
-    particles' lattice from `bottom_m` up) and run until their kinetic energy falls below
-    `settle_ke_ratio` of the energy to lift them all by one diameter (at most settle_max_s):
-    by then the bed is jammed; what still moves is a few seeds rolling on its surface."""
+    particles placed from `bottom_m` up: at random, or on the lattice with fill="lattice", kept
+    to show why not) and run until their kinetic energy falls below `settle_ke_ratio` of the
+    energy to lift them all by one diameter (at most settle_max_s): by then the bed is jammed;
+    what still moves is a few seeds rolling on its surface."""
+    if fill not in FILLS:
+        raise ValueError(f"unknown fill {fill!r}; choose one of {', '.join(FILLS)}")
     rng = np.random.default_rng(seed)
     radius = seed_radius_m()
     pour = seed_pour(spec, n, radius, rng)
-    centres = pack_cylinder(pour.bounding_radii(), container_radius_m, bottom_m, 10.0, rng)
+    place = random_pack_cylinder if fill == "random" else pack_cylinder
+    centres = place(pour.bounding_radii(), container_radius_m, bottom_m, 10.0, rng)
     state, bodies = build_particles(pour, spec.materials, centres, rng)
     sim = simulation(spec, state, walls, bodies, dt_fraction=dt_fraction)
     mass = _masses(sim)
@@ -71,7 +86,7 @@ def _masses(sim) -> np.ndarray:
 
 
 def bulk_density(spec: ModelSpec, n: int = 700, cup_diameter_m: float = 0.014, seed: int = 0,
-                 dt_fraction: float = 0.3, wall_margin_d: float = 2.0) -> float:
+                 dt_fraction: float = 0.3, wall_margin_d: float = 2.0, fill: str = "random") -> float:
     """Poured bulk density (kg/m^3): seeds poured into a steel cup and settled; the density is
     the seed mass inside a central region over the region's volume: a cylinder `wall_margin_d`
     diameters in from the cup wall, from `wall_margin_d` diameters above the floor to as far
@@ -82,7 +97,7 @@ def bulk_density(spec: ModelSpec, n: int = 700, cup_diameter_m: float = 0.014, s
     r_cup = 0.5 * cup_diameter_m
     walls = [Plane([0.0, 0.0, 0.0], [0.0, 0.0, 1.0], material="steel"),
              Cylinder([0.0, 0.0, 0.0], [0.0, 0.0, 1.0], r_cup, 10.0, material="steel")]
-    sim = pour_settle(spec, n, r_cup, walls, seed, dt_fraction)
+    sim = pour_settle(spec, n, r_cup, walls, seed, dt_fraction, fill=fill)
     d = 2.0 * seed_radius_m()
     s = sim.state
     tops = s.x[:, 2] + s.radius
@@ -128,7 +143,7 @@ def _fraction_inside(x: np.ndarray, radius: np.ndarray, inside) -> np.ndarray:
 
 def discharge_rates(spec: ModelSpec, orifices_d=(6.0, 9.0), n: int = 1500, container_diameter_m: float = 0.024,
                     seed: int = 0, dt_fraction: float = 0.3, window_s: tuple[float, float] = (0.04, 0.16),
-                    sample_s: float = 0.002) -> list[float]:
+                    sample_s: float = 0.002, fill: str = "random") -> list[float]:
     """Mass discharge rates (g/s) through circular orifices of `orifices_d` seed diameters in the
     flat steel bottom of a cylindrical steel container, one run per orifice from the same bed.
 
@@ -151,7 +166,7 @@ def discharge_rates(spec: ModelSpec, orifices_d=(6.0, 9.0), n: int = 1500, conta
                              "container with a rim of one diameter: use a wider container")
     container = lambda: Cylinder([0.0, 0.0, 0.0], [0.0, 0.0, 1.0], r_c, 10.0, material="steel")
     bed = pour_settle(spec, n, r_c, [container(), Plane([0.0, 0.0, 0.0], [0.0, 0.0, 1.0], material="steel")],
-                      seed, dt_fraction, bottom_m=0.5 * d)
+                      seed, dt_fraction, bottom_m=0.5 * d, fill=fill)
     rates = []
     for orifice_d in orifices_d:
         walls = [container(), TriangleMesh(annulus_mesh(0.5 * orifice_d * d, r_c + d), material="steel")]
