@@ -129,9 +129,9 @@ def test_poured_density_is_a_random_packing_and_differs_by_seed(longgu31):
     # Frictional spheres pack at random between the loose limit, 0.536 as friction grows without
     # bound (Song, Wang & Makse, Nature 453, 629, 2008), and random close packing, 0.64 (Scott &
     # Kilgour 1969: 0.637), which frictionless ones reach. The cup's central region is about four
-    # diameters wide: over four seeds the frictionless solid fraction scattered by 0.015 (sd,
-    # results/dense-pour-2026-12-22/test_size.txt), so the four-seed mean is held to 0.64 within
-    # 0.03, four of its sds.
+    # diameters wide: over four seeds the frictionless solid fraction scattered by 0.014 (sd,
+    # results/dense-pour-2026-12-22/test_size.txt), so the four-seed mean (sd 0.007) is held to
+    # 0.64 within 0.03, about four of its sds.
     from dem.contact import ContactModel
 
     rho_s = longgu31.material("seed").density_kg_m3

@@ -8,8 +8,8 @@ fraction of 0.30), from which they fall and settle.
 Why not the lattice the lifting cylinder fills by default: in a container that never lets go of
 its fill, a lattice's seeds stand one on another and stay there. At the calibrated contact
 parameters the cup's bed settled 0.008 seed diameters (median) away from the lattice it started
-on, a column of stacks at a solid fraction of 0.48, and it toppled into a packing at 0.57 only
-at random, at the lowest rolling and wall friction (results/dense-pour-2026-12-22/). Dropped
+on, a column of stacks at a solid fraction of 0.48; it toppled into a packing at 0.57 only at
+random, and only at low rolling friction (results/dense-pour-2026-12-22/). Dropped
 from random places, the seeds pack as poured ones do, whatever the friction.
 """
 from __future__ import annotations
