@@ -82,9 +82,10 @@ class GapLab:
     store: str | Path | None = None
     seeds: tuple[int, ...] = (0, 1, 2)
     # battery runs spread over the parameters' region that measure the linear part's discrepancy
-    # (doe.diagnosis.validation_thetas). Off by default: six runs let one regime switch (a cup
-    # fill that packs to 694 kg/m3 where the line says 582) widen every bulk response's variance
-    # until polydispersity and rolling type C go unseen (README, "An effect's own DEM noise")
+    # (doe.diagnosis.validation_thetas). Off by default: under battery protocol 3, 12 of them made
+    # the null gate far too conservative (median held-out p 0.93 over 84 nulls; README, "Null twins
+    # under protocol 3"). Under protocol 2 a lattice fill that toppled in one of six runs had
+    # widened every bulk response's variance until polydispersity and type C went unseen.
     validation: int = 0
     effects: tuple[str, ...] | None = None      # the candidate library (default: all for the component)
     executor: object = None

@@ -9,8 +9,10 @@ import numpy as np
 store = sqlite3.connect(sys.argv[1])
 protocol = sys.argv[2] if len(sys.argv) > 2 else "2"
 stage = f"diagnosis/seed/small/all/protocol{protocol}/half-step"
+# the baseline's centre and steps: no effect, not a validation run (seeds from 100, doe.diagnosis)
 runs = [(s, json.loads(i), json.loads(o)) for s, i, o in
-        store.execute("select seed, inputs, outputs from runs where stage=?", (stage,))]
+        store.execute("select seed, inputs, outputs from runs where stage=? and seed < 100", (stage,))
+        if not any(k.startswith("effect:") for k in json.loads(i))]
 twins = [(json.loads(i), json.loads(o)) for i, o in
          store.execute("select inputs, outputs from runs where stage=?", ("twin/" + stage,))]
 names = sorted(runs[0][1])
