@@ -84,8 +84,9 @@ class GapLab:
     # battery runs spread over the parameters' region that measure the linear part's discrepancy
     # (doe.diagnosis.validation_thetas). Off by default: under battery protocol 3, 12 of them made
     # the null gate far too conservative (median held-out p 0.93 over 84 nulls; README, "Null twins
-    # under protocol 3"). Under protocol 2 a lattice fill that toppled in one of six runs had
-    # widened every bulk response's variance until polydispersity and type C went unseen.
+    # under protocol 3"). Under protocol 2 one of six had packed to 694 kg/m3 (most likely the
+    # lattice fill toppling) and widened every bulk response's variance until polydispersity and
+    # type C went unseen.
     validation: int = 0
     effects: tuple[str, ...] | None = None      # the candidate library (default: all for the component)
     executor: object = None
