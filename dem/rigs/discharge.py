@@ -19,7 +19,7 @@ import math
 import numpy as np
 
 from dem.effects import ModelSpec, seed_pour
-from dem.rigs.lifting_cylinder import build_particles, pack_cylinder, random_pack_cylinder
+from dem.rigs.lifting_cylinder import FILL_PACKINGS, build_particles, pack_cylinder, random_pack_cylinder
 from dem.rigs.specimen import seed_radius_m, simulation
 from dem.walls import Cylinder, Plane, TriangleMesh
 
@@ -49,9 +49,6 @@ def annulus_mesh(inner_radius_m: float, outer_radius_m: float, segments: int = 9
     return trimesh.Trimesh(vertices=vertices, faces=faces, process=False)
 
 
-FILLS = ("random", "lattice")
-
-
 def pour_settle(spec: ModelSpec, n: int, container_radius_m: float, walls, seed: int, dt_fraction: float,
                 settle_max_s: float = 0.3, settle_ke_ratio: float = 1e-3, bottom_m: float = 0.001,
                 fill: str = "random"):
@@ -60,8 +57,8 @@ def pour_settle(spec: ModelSpec, n: int, container_radius_m: float, walls, seed:
     to show why not) and run until their kinetic energy falls below `settle_ke_ratio` of the
     energy to lift them all by one diameter (at most settle_max_s): by then the bed is jammed;
     what still moves is a few seeds rolling on its surface."""
-    if fill not in FILLS:
-        raise ValueError(f"unknown fill {fill!r}; choose one of {', '.join(FILLS)}")
+    if fill not in FILL_PACKINGS:  # the lifting cylinder's two fills
+        raise ValueError(f"unknown fill {fill!r}; choose one of {', '.join(FILL_PACKINGS)}")
     rng = np.random.default_rng(seed)
     radius = seed_radius_m()
     pour = seed_pour(spec, n, radius, rng)
