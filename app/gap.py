@@ -25,6 +25,7 @@ from dem.rigs.twin import (DEFAULT_STRENGTHS, TWIN_RANGES, BatterySimulator, can
                            component_parameters, twin_measurement)
 from doe.diagnosis import (Candidate, Diagnosis, Parameter, Surrogate, build_surrogate, diagnose, evaluate,
                            range_rows, read_measured, surrogate_points)
+from doe.power import GatePower, calibration_of_power, detectability
 from doe.runstore import RunStore, run_key, utc_now
 
 
@@ -140,14 +141,34 @@ class GapLab:
         extra = read_measured(range_rows(self.parameters(), self.component))
         return pd.concat([measured, extra], ignore_index=True)
 
-    def diagnose(self, measured: pd.DataFrame, candidates: Sequence[str] | None = None) -> Diagnosis:
+    def _prepared(self, measured: pd.DataFrame) -> tuple[pd.DataFrame, list[str]]:
+        """The measured table with the measured ranges, and the calibration tests it has."""
         measured = self.with_ranges(read_measured(measured, self.component))
         present = set(measured["test"]) | set(measured["key"])
         calibration = [c for c in self.calibration_tests if c in present]
         if not calibration:
             raise ValueError(f"the measured table has none of the calibration tests {list(self.calibration_tests)}; "
                              "measure one of them or name others with --calibration-tests")
+        return measured, calibration
+
+    def diagnose(self, measured: pd.DataFrame, candidates: Sequence[str] | None = None) -> Diagnosis:
+        measured, calibration = self._prepared(measured)
         return diagnose(self.surrogate(), measured, calibration, candidates, self.alpha, real_sd=self.sim.real_sd())
+
+    def gate_power(self, measured: pd.DataFrame, n_draws: int = 4000) -> GatePower:
+        """The gate's power on this measured table's rows and sds (doe.power.GatePower)."""
+        measured, calibration = self._prepared(measured)
+        return GatePower(self.surrogate(), measured, calibration, self.alpha, n_draws)
+
+    def detectability(self, measured: pd.DataFrame, candidates: Sequence[str] | None = None,
+                      replicates: int = 10) -> pd.DataFrame:
+        """What this measured table could see (doe.power.detectability): the gate's false-positive
+        rate, then per candidate its power at the farthest simulated strength, with `replicates`
+        lab replicates of every test, and the strengths at which the power reaches 50% and 80%; for
+        a material at the surrogate's centre."""
+        measured, calibration = self._prepared(measured)
+        names = candidates if candidates is not None else [c.name for c in self.candidates()]
+        return detectability(self.surrogate(), measured, calibration, names, alpha=self.alpha, replicates=replicates)
 
     def paper_measured(self) -> pd.DataFrame:
         """What the paper measured, as a measured table: the angle of repose and (added by
@@ -335,6 +356,9 @@ def blind_benchmark(lab: GapLab, n_cases: int, seed: int = 0, executor=None, pro
         measured = pd.DataFrame(twin.measured)
         result = lab.diagnose(measured, candidates=case["library"])
         called = called_label(result)
+        # what the surrogate's own model expects of this twin: the gate's power at its true
+        # effects and parameters, to be set beside how often the gate fired
+        power = lab.gate_power(measured)(case["effects"], case["theta"])["power"]
         # the size of the gap the effects open: their signatures (the surrogate's DEM runs) on
         # the held-out responses, in sd of a measurement (real replicate and DEM noise together)
         held = [k for k in real_sd if not (k.split(".")[0] in lab.calibration_tests or k in lab.calibration_tests)]
@@ -354,6 +378,7 @@ def blind_benchmark(lab: GapLab, n_cases: int, seed: int = 0, executor=None, pro
         worst = held_map.loc[held_map["z"].abs().idxmax()] if len(held_map) else None
         rows.append({"kind": case["kind"], "truth": truth, "called": called, "effects": case["effects"],
                      "gap_sd": float(gap_sd), "out_of_library_sd": hidden_sd, "gap_detected": result.gap_detected,
+                     "gate_power": power,
                      "gate_held_out_p": result.gate["held_out_p"], "gate_calibration_p": result.gate["calibration_p"],
                      "worst_held_out": None if worst is None else str(worst["key"]),
                      "worst_held_out_z": None if worst is None else float(worst["z"]),
@@ -387,6 +412,10 @@ def blind_benchmark(lab: GapLab, n_cases: int, seed: int = 0, executor=None, pro
         "out_of_library_sd_definition": "the withheld effect's (or the weaker of two effects') held-out signature, "
                                         "as gap_sd",
         "confusion": {str(r): {str(c): int(conf.loc[r, c]) for c in conf.columns} for r in conf.index},
+        # the gate's power predicted by the surrogate's own model against how often it fired, in
+        # bins of predicted power; over all cases, the expected and the observed count of flags
+        "gate_power_calibration": calibration_of_power(df["gate_power"], df["gap_detected"]),
+        "gate_flags_expected": float(df["gate_power"].sum()), "gate_flags_observed": int(df["gap_detected"].sum()),
         "surrogate_battery_runs": len(surrogate_points(sur.parameters, list(sur.candidates.values()), lab.seeds,
                                                        lab.validation)),
         "wall_time_surrogate_s": t_sur, "wall_time_twins_s": t_twins,

@@ -7,8 +7,8 @@ import pandas as pd
 import pytest
 
 from app.gui.browser import CHROMIUM, FLAGS, chromium_available
-from app.gui.gap import (GapSession, SurrogateLab, component_parameters_from_card, map_table, parameters_table,
-                         ranking_table, residual_chart_html, synthetic_lab, verdict_text)
+from app.gui.gap import (GapSession, SurrogateLab, component_parameters_from_card, detectability_table, map_table,
+                         parameters_table, ranking_table, residual_chart_html, synthetic_lab, verdict_text)
 from dem.effects import EFFECTS
 from dem.materials import load_card_table
 from doe.diagnosis import Candidate, build_surrogate, surrogate_points
@@ -104,6 +104,18 @@ def test_a_twin_without_effect_shows_no_gap(lab):
     assert d.verdict == "no detectable gap" and not d.gap_detected and d.best is None
     assert "No detectable gap" in verdict_text(d, s.truth) and "no effect" in verdict_text(d, s.truth)
     assert d.shrink["held_out_rms_z_before"] < 2
+    # what that quiet gate rules out: the power of this table against each candidate
+    seen = s.detectability.set_index("effect")
+    assert list(seen.index) == ["none", "cohesion", "air_drag"] and seen.loc["none", "power"] < 0.05
+    # cohesion at 3e5 J/m3 moves the hopper and the drum by 48 sd of one measurement each: always
+    # seen, and carried by a held-out test it moves
+    assert seen.loc["cohesion", "power"] == 1.0
+    assert seen.loc["cohesion", "strongest_response"].split(".")[0] in ("shear_box", "hopper", "drum")
+    assert 0 < seen.loc["cohesion", "strength_for_power_0.5"] < seen.loc["cohesion", "strength_for_power_0.8"] < 3e5
+    shown = detectability_table(s.detectability)
+    assert shown["effect"].iloc[0] == "none (false positives)" and "80 % power from" in shown
+    assert "J/m3" in shown.set_index("effect").loc["cohesion", "80 % power from"]
+    assert b'"detectability"' in s.result_json()
 
 
 def test_an_uploaded_table_is_diagnosed_and_a_bad_one_changes_nothing(lab):
@@ -248,6 +260,8 @@ def test_diagnose_in_the_browser_shows_the_verdict_and_ranking(gui):
             assert wait(lambda: rows.count() == 3, 20)  # header + cohesion + air_drag
             assert "★" in rows.nth(1).inner_text() and "cohesion" in rows.nth(1).inner_text()
             assert page.get_by_text("Residual map").count() >= 1
+            page.get_by_text("What this table could see").click()
+            page.locator("table").filter(has_text="80 % power from").first.wait_for(timeout=20_000)
             assert s.result is not None and s.result.best == "cohesion"
         finally:
             browser.close()

@@ -56,6 +56,9 @@ def run(args) -> int:
         Path(args.surrogate_csv).parent.mkdir(parents=True, exist_ok=True)
         lab.surrogate().to_frame().to_csv(args.surrogate_csv, index=False)
     out = result.to_json()
+    # what a quiet gate means: the power this table had against each candidate (doe/power.py)
+    seen = lab.detectability(measured)
+    out["detectability"] = json.loads(seen.to_json(orient="records"))
     if args.confirm:
         out["confirmation"] = lab.confirm(result, measured)
     if args.json:
@@ -69,6 +72,9 @@ def run(args) -> int:
     print(result.ranking.to_string(index=False))
     print(result.parameters.to_string(index=False))
     print("shrink:", json.dumps(result.shrink))
+    print("what this table could see, for a material at the surrogate's centre (the gate's false-positive rate, "
+          "then its power at each candidate's farthest simulated strength):")
+    print(seen.to_string(index=False))
     if args.confirm:
         c = out["confirmation"]
         print(f"DEM at the refit point: held-out RMS z {c['held_out_rms_z']:.3f}, largest |z| {c['max_abs_z']:.2f}"

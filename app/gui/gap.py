@@ -38,6 +38,7 @@ from dem.effects import EFFECTS
 from dem.materials import DEFAULT_MATERIAL_CARD, PAIR_PARAMETERS, load_card_table, load_material_card
 from doe.diagnosis import (MEASURED_COLUMNS, RANGE_TEST, Candidate, Diagnosis, Parameter, Surrogate,
                            build_surrogate, diagnose, range_rows, read_measured, surrogate_points)
+from doe.power import detectability
 
 log = logging.getLogger("reposelab.gui")
 MAX_CSV_BYTES = 5 << 20
@@ -133,6 +134,12 @@ class SurrogateLab:
         measured = self.with_ranges(read_measured(measured, self.component))
         return diagnose(self.surrogate_model, measured, self.calibration_tests, candidates, self.alpha,
                         real_sd=self.sim.real_sd())
+
+    def detectability(self, measured: pd.DataFrame, candidates: Sequence[str] | None = None,
+                      replicates: int = 10) -> pd.DataFrame:
+        measured = self.with_ranges(read_measured(measured, self.component))
+        return detectability(self.surrogate_model, measured, self.calibration_tests, candidates, alpha=self.alpha,
+                             replicates=replicates)
 
     def twin(self, effects: dict[str, float], seed: int, theta: dict | None = None) -> Twin:
         """The surrogate's responses with `effects` on (their signatures added), plus each
@@ -256,6 +263,7 @@ class GapSession:
         self.candidates: list[str] = list(self.library)
         self.calibration: list[str] = []
         self.result: Diagnosis | None = None
+        self.detectability: pd.DataFrame | None = None  # what the measured table could see (doe.power)
         self.result_inputs: dict = {}
         self.running: str | None = None
         self.progress_text = ""
@@ -406,9 +414,10 @@ class GapSession:
         lab.calibration_tests = tuple(self.calibration)  # for this diagnosis only
         try:
             result = lab.diagnose(self.measured, list(self.candidates))
+            seen = lab.detectability(self.measured, list(self.candidates))
         finally:
             lab.calibration_tests = default
-        self.result = result
+        self.result, self.detectability = result, seen
         self.result_inputs = {"source": self.source, "calibration_tests": list(self.calibration),
                               "candidates": list(self.candidates), "truth": self.truth,
                               "measured": self.measured.to_dict(orient="records"), "battery": self.describe()}
@@ -419,6 +428,8 @@ class GapSession:
         if self.result is None:
             raise ValueError("nothing diagnosed yet: press Diagnose first")
         out = self.result.to_json() | {"inputs": self.result_inputs}
+        if self.detectability is not None:
+            out["detectability"] = json.loads(self.detectability.to_json(orient="records"))
         return json.dumps(out, indent=2, default=_json_default).encode("utf-8")
 
     # ---- worker thread ---------------------------------------------------------------------
@@ -589,6 +600,33 @@ def parameters_table(d: Diagnosis) -> pd.DataFrame:
     return out
 
 
+def detectability_table(seen: pd.DataFrame) -> pd.DataFrame:
+    """What the measured table could see (doe.power.detectability): per candidate the gate's power
+    at its farthest simulated strength, with ten lab replicates, and the strengths that give 50 %
+    and 80 %; the first row is the gate's false-positive rate."""
+    more = next((c for c in seen.columns if c.startswith("power_") and c.endswith("_replicates")), None)
+    n = more.split("_")[1] if more else ""
+
+    def reach(effect, value):
+        return "beyond the simulated strengths" if value is None or not math.isfinite(float(value)) else \
+            _strength(effect, value)
+
+    out = pd.DataFrame({"effect": ["none (false positives)" if e == "none" else e for e in seen["effect"]],
+                        "at strength": ["" if e == "none" else _strength(e, v)
+                                        for e, v in zip(seen["effect"], seen["strength"])],
+                        "power": [f"{100 * float(v):.0f} %" for v in seen["power"]]})
+    if more:
+        out[f"with {n} replicates"] = [f"{100 * float(v):.0f} %" for v in seen[more]]
+    for t in ("0.5", "0.8"):
+        col = f"strength_for_power_{t}"
+        if col in seen:
+            out[f"{100 * float(t):.0f} % power from"] = ["" if e == "none" else reach(e, v)
+                                                      for e, v in zip(seen["effect"], seen[col])]
+    if "strongest_response" in seen:
+        out["carried by"] = ["" if e == "none" else (r or "") for e, r in zip(seen["effect"], seen["strongest_response"])]
+    return out
+
+
 def before_after_text(d: Diagnosis) -> str:
     s = d.shrink
     parts = [f"**Held-out RMS z** (baseline calibrated on the calibration tests): before **{_num(s.get('held_out_rms_z_before'))}**"]
@@ -732,6 +770,8 @@ class GapTab:
         with g.add_folder("Before / after", visible=False) as self.after_folder:
             self.after_text = g.add_markdown("")
             self.params_text = g.add_markdown("")
+        with g.add_folder("What this table could see", visible=False, expand_by_default=False) as self.power_folder:
+            self.power_text = g.add_markdown("")
         self.save = g.add_button("Save diagnosis (.json)", icon=viser.Icon.DOWNLOAD, disabled=True)
         self.save.on_click(host._guard("save the diagnosis", lambda e: host._download(
             e, "diagnosis.json", session.result_json())))
@@ -848,7 +888,12 @@ class GapTab:
                                       markdown_table(ranking_table(d), digits=4))
             self.after_text.content = before_after_text(d)
             self.params_text.content = "**Calibrated parameters vs measured ranges**\n\n" + markdown_table(parameters_table(d))
-            for f in (self.map_folder, self.rank_folder, self.after_folder):
+            seen = s.detectability
+            self.power_text.content = "" if seen is None else (
+                "The gap gate's power for a material at the surrogate's centre: how likely this table's "
+                "tests are to flag each candidate (\"no detectable gap\" rules out only what they could see).\n\n"
+                + markdown_table(detectability_table(seen)))
+            for f in (self.map_folder, self.rank_folder, self.after_folder, self.power_folder):
                 f.visible = True
             self.save.disabled = False
 

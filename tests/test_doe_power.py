@@ -1,0 +1,107 @@
+"""The gap gate's power (doe/power.py) on the synthetic battery of test_doe_diagnosis.py.
+
+The power is the gate of `diagnose` applied to replicate experiments drawn from the surrogate's own
+model, so two things must hold exactly: each drawn experiment, given to `diagnose`, fires the gate
+exactly when the power's linear maps say it does; and without an effect the firing rate is the
+gate's alpha (binomial bounds stated where used).
+"""
+import numpy as np
+import pandas as pd
+import pytest
+
+from doe.diagnosis import build_surrogate, diagnose, surrogate_points
+from doe.power import GatePower, binomial_interval, calibration_of_power, detectability, strength_for_power
+from test_doe_diagnosis import CAL, CANDS, KEYS, PARAMS, TRUE_THETA, measured, truth
+
+
+@pytest.fixture(scope="module")
+def surrogate():
+    pts = surrogate_points(PARAMS, CANDS, seeds=(0, 1, 2))
+    return build_surrogate(KEYS, PARAMS, CANDS, [truth(p["theta"], p["effect"] or None, p["strength"], p["seed"])
+                                                 for p in pts], seeds=(0, 1, 2))
+
+
+@pytest.fixture(scope="module")
+def table():
+    return measured(None, 0.0, 0)  # the rows and sds of a measurement; its battery values are not used
+
+
+def test_each_drawn_experiment_fires_the_gate_of_diagnose_exactly_when_the_power_says(surrogate, table):
+    gate = GatePower(surrogate, table, CAL, n_draws=60, seed=3)
+    effects = {"cohesion": 0.5}  # about half the experiments fire here: both outcomes are checked
+    dev = gate.deviations(effects, TRUE_THETA)
+    predicted = gate.maps.fires(dev, gate.alpha)
+    centre = gate.prob.sur.y0[gate.prob.rows]
+    fired = []
+    for d in dev:
+        m = table.copy()
+        m["value"] = centre + d
+        fired.append(diagnose(surrogate, m, CAL, candidates=[]).gap_detected)
+    assert list(predicted) == fired
+    assert 10 <= sum(fired) <= 50
+
+
+def test_without_an_effect_the_gate_fires_at_its_alpha(surrogate, table):
+    # every row a fresh measurement, as the gate's model has it: the size is alpha (the gate's
+    # covariance keeps the weak prior's small share). 20,000 draws: binomial sd 0.0007 at 0.01
+    lab_only = table[table["test"] != "measured_range"]
+    assert GatePower(surrogate, lab_only, CAL, n_draws=20000)({})["power"] == pytest.approx(0.01, abs=3 * 0.0007)
+    # the measured ranges are the same data in every experiment, not draws: for a material at the
+    # centre the gate reads them as noise it never meets, and fires less often than alpha
+    assert GatePower(surrogate, table, CAL, n_draws=20000)({})["power"] < 0.01 - 3 * 0.0007
+
+
+def test_power_rises_with_strength_and_with_lab_replicates(surrogate, table):
+    one, ten = GatePower(surrogate, table, CAL), GatePower(surrogate, table, CAL, replicates=10)
+    p = [one({"cohesion": s})["power"] for s in (0.2, 0.4, 0.6, 0.8)]
+    assert p == sorted(p) and p[-1] > 0.9
+    # the type C switch shifts the noisy pile responses by about 2 sd of one measurement: rarely
+    # seen in one, mostly in the mean of ten
+    assert one({"typec": 1.0})["power"] < 0.2 < 0.8 < ten({"typec": 1.0})["power"]
+
+
+def test_the_effects_own_noncentrality_is_what_the_calibration_cannot_absorb(surrogate, table):
+    gate = GatePower(surrogate, table, CAL)
+    drag = gate({"drag": 0.6})
+    # drag moves only the held-out free-fall time (0.02 s per unit, sd 0.003 s): nothing for the
+    # calibration to absorb, so lambda is (0.012 / 0.003)^2 exactly
+    assert drag["lambda_held"] == pytest.approx((0.02 * 0.6 / 0.003) ** 2, rel=1e-9)
+    assert drag["lambda_calibration"] == pytest.approx(0.0, abs=1e-12)
+    assert drag["strongest_response"] == "free_fall.time"
+
+
+def test_detectability_reads_the_strength_where_the_power_reaches_its_target(surrogate, table):
+    d = detectability(surrogate, table, CAL, n_draws=2000).set_index("effect")
+    assert list(d.index) == ["none"] + [c.name for c in CANDS]
+    assert d.loc["none", "power"] < 0.01  # the false-positive rate at the centre (see the test above)
+    gate = GatePower(surrogate, table, CAL, n_draws=2000)
+    for name in ("cohesion", "visco", "drag"):
+        s50, s80 = d.loc[name, "strength_for_power_0.5"], d.loc[name, "strength_for_power_0.8"]
+        assert 0 < s50 < s80
+        # linear between grid points 0.04 apart: within a few draws' binomial error of the target
+        assert gate({name: s80})["power"] == pytest.approx(0.8, abs=0.05)
+    assert pd.isna(d.loc["typec", "strength_for_power_0.5"])  # a switch: its one value does not reach it
+
+
+def test_strength_for_power_interpolates_and_says_when_the_grid_never_reaches_it():
+    grid = np.array([0.0, 1.0, 2.0, 3.0])
+    assert strength_for_power(grid, np.array([0.01, 0.3, 0.7, 0.9]), 0.5) == pytest.approx(1.5)
+    assert strength_for_power(grid, np.array([0.01, 0.1, 0.2, 0.3]), 0.5) is None
+
+
+def test_predicted_power_against_observed_rates():
+    k, n = 3, 10
+    lo, hi = binomial_interval(k, n)
+    assert lo < 0.3 < hi and binomial_interval(0, 10)[0] == 0.0 and binomial_interval(10, 10)[1] == 1.0
+    rows = calibration_of_power([0.05, 0.1, 0.9, 0.95], [False, False, True, False])
+    assert [r["cases"] for r in rows] == [2, 2]
+    assert rows[0]["consistent"] and rows[1]["observed"] == 0.5
+
+
+def test_bad_input_says_what_to_change(surrogate, table):
+    with pytest.raises(ValueError, match="replicates"):
+        GatePower(surrogate, table, CAL, replicates=0)
+    with pytest.raises(ValueError, match="not the surrogate's"):
+        GatePower(surrogate, table, CAL)({}, {"mu_x": 0.1})
+    with pytest.raises(ValueError, match="no signature"):
+        detectability(surrogate, table, CAL, effects=["moisture"])
