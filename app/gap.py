@@ -391,6 +391,7 @@ def blind_benchmark(lab: GapLab, n_cases: int, seed: int = 0, executor=None, pro
     df = pd.DataFrame(rows)
     eff = df[df["kind"] == "effect"]
     big = eff[eff["gap_sd"] >= 4.0]
+    seen = eff[eff["gate_power"] >= 0.8]  # visible by the gate's own power rather than by one response
     null = df[df["truth"] == "none"]
     ool = df[df["truth"] == "out-of-library"]
     ool_seen = ool[ool["out_of_library_sd"] >= 4.0]
@@ -401,6 +402,8 @@ def blind_benchmark(lab: GapLab, n_cases: int, seed: int = 0, executor=None, pro
         "cases": int(len(df)), "component": lab.component, "size": lab.size,
         "gap_sd_definition": "largest held-out signature of the twin's effects over sqrt(real sd^2 + DEM sd^2)",
         "top1_rate_gap_ge_4sd": float(big["correct"].mean()) if len(big) else None, "n_gap_ge_4sd": int(len(big)),
+        "top1_rate_power_ge_0.8": float(seen["correct"].mean()) if len(seen) else None,
+        "n_power_ge_0.8": int(len(seen)),
         "top1_rate_all_effect_cases": float(eff["correct"].mean()) if len(eff) else None,
         "null_false_positive_rate": float(null["gap_detected"].mean()) if len(null) else None, "n_null": int(len(null)),
         "median_shrink_when_right": float(shr.median()) if len(shr) else None,

@@ -51,7 +51,7 @@ class _GateMaps:
         Jw = J[cal] * w[:, None]
         self.dof_cal = float(cal.sum() - np.trace(Jw @ cov @ Jw.T))
         V = self.J_held @ cov @ self.J_held.T + np.diag(prob.var[held])
-        self.V_inv = np.linalg.inv(V)
+        self.V, self.V_inv = V, np.linalg.inv(V)
         self.V_diag = np.diag(V)
         self.n_held = int(held.sum())
 
@@ -148,10 +148,25 @@ class GatePower:
         z_held = r_held / np.sqrt(self.maps.V_diag)
         top = int(np.argmax(np.abs(z_held))) if len(z_held) else None
         keys = prob.measured["key"].to_numpy()[~prob.is_cal]
+        family, lam_family = self._strongest_family(r_held)
         return {"power": power, "lambda_held": float(r_held @ self.maps.V_inv @ r_held),
                 "lambda_calibration": float(r_cal @ r_cal), "held_out_dof": self.maps.n_held,
                 "strongest_response": None if top is None else str(keys[top]),
-                "strongest_z": None if top is None else float(z_held[top])}
+                "strongest_z": None if top is None else float(z_held[top]),
+                "strongest_family": family, "strongest_family_lambda": lam_family}
+
+    def _strongest_family(self, r_held: np.ndarray) -> tuple[str | None, float | None]:
+        """The held-out test family whose rows alone (their block of the gate's covariance) carry
+        the largest noncentrality: the test to replicate when the signature is spread thin."""
+        fam = self.prob.family[~self.prob.is_cal]
+        V = self.maps.V
+        best = (None, None)
+        for f in sorted(set(fam)):
+            i = np.flatnonzero(fam == f)
+            lam = float(r_held[i] @ np.linalg.solve(V[np.ix_(i, i)], r_held[i]))
+            if best[1] is None or lam > best[1]:
+                best = (str(f), lam)
+        return best
 
 
 def strength_for_power(grid: np.ndarray, power: np.ndarray, target: float) -> float | None:
@@ -197,7 +212,8 @@ def detectability(surrogate: Surrogate, measured: pd.DataFrame, calibration_test
         row = {"effect": name, "strength": phi, "power": at["power"],
                f"power_{replicates}_replicates": more({name: phi}, theta)["power"],
                "lambda_held": at["lambda_held"], "lambda_calibration": at["lambda_calibration"],
-               "strongest_response": at["strongest_response"], "strongest_z": at["strongest_z"]}
+               "strongest_response": at["strongest_response"], "strongest_z": at["strongest_z"],
+               "strongest_family": at["strongest_family"], "strongest_family_lambda": at["strongest_family_lambda"]}
         for t in targets:
             row[f"strength_for_power_{t:g}"] = strength_for_power(grid, curve, t)
         rows.append(row)

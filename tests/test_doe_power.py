@@ -68,6 +68,7 @@ def test_the_effects_own_noncentrality_is_what_the_calibration_cannot_absorb(sur
     assert drag["lambda_held"] == pytest.approx((0.02 * 0.6 / 0.003) ** 2, rel=1e-9)
     assert drag["lambda_calibration"] == pytest.approx(0.0, abs=1e-12)
     assert drag["strongest_response"] == "free_fall.time"
+    assert drag["strongest_family"] == "free_fall" and drag["strongest_family_lambda"] == pytest.approx(16.0, rel=1e-9)
 
 
 def test_detectability_reads_the_strength_where_the_power_reaches_its_target(surrogate, table):
