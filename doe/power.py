@@ -14,8 +14,9 @@ calibration misfit; the gate fires when either p-value is below alpha / 2. Both 
 linear-Gaussian in e, so the power is computed by drawing e (common random numbers along the
 strength grid, so the curve is smooth) and applying the gate's linear maps: it includes the joint
 dependence of the two tests and the effect's own DEM noise, which a single noncentral chi-square
-would not. Where the effect leaves the noise alone, the held-out statistic is noncentral
-chi-square with noncentrality `lambda_held` (tests/test_doe_power.py checks the draws against it).
+would not. Where the effect leaves the noise alone and every row is a fresh draw, the held-out
+statistic is noncentral chi-square with noncentrality `lambda_held` (tests/test_doe_power.py
+checks the draws against it).
 
 The measured ranges are fixed data, not redrawn: how far the material's true parameters lie from
 their midpoints moves the power (a material at the edge of a range is flagged more easily), so

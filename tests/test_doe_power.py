@@ -8,6 +8,7 @@ gate's alpha (binomial bounds stated where used).
 import numpy as np
 import pandas as pd
 import pytest
+from scipy import stats
 
 from doe.diagnosis import build_surrogate, diagnose, surrogate_points
 from doe.power import GatePower, binomial_interval, calibration_of_power, detectability, strength_for_power
@@ -49,6 +50,22 @@ def test_without_an_effect_the_gate_fires_at_its_alpha(surrogate, table):
     # the measured ranges are the same data in every experiment, not draws: for a material at the
     # centre the gate reads them as noise it never meets, and fires less often than alpha
     assert GatePower(surrogate, table, CAL, n_draws=20000)({})["power"] < 0.01 - 3 * 0.0007
+
+
+@pytest.mark.parametrize("strength", [0.3, 0.6])
+def test_the_held_out_test_is_noncentral_chi_square_where_the_effect_leaves_the_noise_alone(surrogate, table, strength):
+    # drag moves only the deterministic free-fall time: the held-out statistic of the draws is
+    # noncentral chi-square with the computed lambda (4 and 16 here); binomial sd < 0.0034
+    lab_only = table[table["test"] != "measured_range"]
+    gate = GatePower(surrogate, lab_only, CAL, n_draws=20000)
+    lam = gate({"drag": strength})["lambda_held"]
+    _, r_held = gate.maps.residuals(gate.deviations({"drag": strength}))
+    chi = np.einsum("...i,ij,...j->...", r_held, gate.maps.V_inv, r_held)
+    crit = stats.chi2.isf(gate.alpha / 2, gate.maps.n_held)
+    theory = stats.ncx2.sf(crit, gate.maps.n_held, lam)
+    assert np.mean(chi > crit) == pytest.approx(theory, abs=3 * np.sqrt(theory * (1 - theory) / 20000))
+    k = gate.maps.n_held  # its mean k + lambda, variance 2 (k + 2 lambda): 4 sd of the mean of 20,000
+    assert chi.mean() == pytest.approx(k + lam, abs=4 * np.sqrt(2 * (k + 2 * lam) / 20000))
 
 
 def test_power_rises_with_strength_and_with_lab_replicates(surrogate, table):
