@@ -617,15 +617,28 @@ class Diagnosis:
                       "parameters": self.parameters.to_dict(orient="records")})
 
 
+def held_out_covariance(prob: Problem, fit_cal: Fit) -> np.ndarray:
+    """The gate's covariance of the held-out residuals: the calibration's parameter uncertainty
+    carried through J, plus each row's own variance."""
+    held = ~prob.is_cal
+    J = prob.sur.J[prob.rows][held]
+    return J @ fit_cal.cov @ J.T + np.diag(prob.var[held])
+
+
+def gate_p_values(chi_held, n_held: int, chi_cal, dof_cal: float):
+    """(held-out p, calibration p) of the gate's two chi-square tests (scalars or arrays); without
+    misfit degrees of freedom there is no calibration test (p 1)."""
+    p_held = stats.chi2.sf(chi_held, n_held)
+    p_cal = stats.chi2.sf(chi_cal, max(dof_cal, 1e-9)) if dof_cal > 0.5 else np.ones_like(p_held)
+    return p_held, p_cal
+
+
 def _gate(prob: Problem, fit_cal: Fit, alpha: float) -> dict:
     held = ~prob.is_cal
     J, offset = prob._design(fit_cal.effect, fit_cal.strength)
     r = prob.y[held] - offset[held] - J[held] @ (fit_cal.theta - prob.sur.theta0)
-    V = J[held] @ fit_cal.cov @ J[held].T + np.diag(prob.var[held])
-    chi_held = float(r @ np.linalg.solve(V, r))
-    p_held = float(stats.chi2.sf(chi_held, held.sum()))
-    dof_cal = max(fit_cal.dof, 1e-9)
-    p_cal = float(stats.chi2.sf(fit_cal.chi2, dof_cal)) if fit_cal.dof > 0.5 else 1.0
+    chi_held = float(r @ np.linalg.solve(held_out_covariance(prob, fit_cal), r))
+    p_held, p_cal = (float(p) for p in gate_p_values(chi_held, int(held.sum()), fit_cal.chi2, fit_cal.dof))
     return {"alpha": alpha, "held_out_chi2": chi_held, "held_out_dof": int(held.sum()), "held_out_p": p_held,
             "calibration_chi2": fit_cal.chi2, "calibration_dof": float(fit_cal.dof), "calibration_p": p_cal,
             "gap_detected": bool(min(p_held, p_cal) < alpha / 2)}

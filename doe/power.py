@@ -33,27 +33,26 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
-from doe.diagnosis import RANGE_TEST, Problem, Surrogate
+from doe.diagnosis import RANGE_TEST, Problem, Surrogate, gate_p_values, held_out_covariance
 
 
 class _GateMaps:
-    """The gate of `diagnose` as linear maps of the measured deviation from the centre."""
+    """The gate of `diagnose` as linear maps of the measured deviation from the centre: the
+    calibration fit's covariance and degrees of freedom (Problem.fit, which do not depend on the
+    values), the held-out covariance and the p-values of doe.diagnosis' gate."""
 
     def __init__(self, prob: Problem):
         self.prob = prob
-        sur, cal, held = prob.sur, prob.is_cal, ~prob.is_cal
-        J = sur.J[prob.rows]
-        w = 1.0 / np.sqrt(prob.var[cal])
-        A = np.vstack([J[cal] * w[:, None], np.diag(1.0 / prob.prior_sd)])
-        cov = np.linalg.pinv(A.T @ A)
-        self.G = cov @ (J[cal] * (w**2)[:, None]).T          # dtheta = G y_cal
-        self.w_cal = w
+        cal, held = prob.is_cal, ~prob.is_cal
+        fit = prob.fit(cal)
+        J = prob.sur.J[prob.rows]
+        self.w_cal = 1.0 / np.sqrt(prob.var[cal])
+        self.G = fit.cov @ (J[cal] * (self.w_cal**2)[:, None]).T   # dtheta = G y_cal
         self.J_cal, self.J_held = J[cal], J[held]
-        Jw = J[cal] * w[:, None]
-        self.dof_cal = float(cal.sum() - np.trace(Jw @ cov @ Jw.T))
-        V = self.J_held @ cov @ self.J_held.T + np.diag(prob.var[held])
-        self.V, self.V_inv = V, np.linalg.inv(V)
-        self.V_diag = np.diag(V)
+        self.dof_cal = fit.dof
+        self.V = held_out_covariance(prob, fit)
+        self.V_inv = np.linalg.inv(self.V)
+        self.V_diag = np.diag(self.V)
         self.n_held = int(held.sum())
 
     def residuals(self, dev: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -67,10 +66,8 @@ class _GateMaps:
     def fires(self, dev: np.ndarray, alpha: float) -> np.ndarray:
         r_cal, r_held = self.residuals(dev)
         chi_held = np.einsum("...i,ij,...j->...", r_held, self.V_inv, r_held)
-        p = stats.chi2.sf(chi_held, self.n_held)
-        if self.dof_cal > 0.5:  # as _gate: no calibration test without misfit degrees of freedom
-            p = np.minimum(p, stats.chi2.sf(np.sum(r_cal**2, axis=-1), max(self.dof_cal, 1e-9)))
-        return p < alpha / 2
+        p_held, p_cal = gate_p_values(chi_held, self.n_held, np.sum(r_cal**2, axis=-1), self.dof_cal)
+        return np.minimum(p_held, p_cal) < alpha / 2
 
 
 def _signature(sur: Surrogate, effects: Mapping[str, float]) -> tuple[np.ndarray, np.ndarray]:
