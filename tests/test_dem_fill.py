@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from dem.rigs.lifting_cylinder import (RANDOM_FILL_FRACTION, LiftingCylinderGeometry, pack_cylinder,
-                                       random_pack_cylinder)
+from dem.rigs.lifting_cylinder import (RANDOM_FILL_FRACTION, LiftingCylinderGeometry, lattice_fill_height,
+                                       pack_cylinder, random_pack_cylinder)
 
 R_CYL, Z0, Z1 = 0.010, 0.002, 0.086
 
@@ -78,3 +78,44 @@ def test_with_rotation_held_the_lattice_fill_stands_and_the_random_fill_spreads(
     column, lattice_top = heights["lattice"]
     assert column > 0.9 * lattice_top
     assert heights["random"][0] < 0.6 * column
+
+
+def test_the_lattice_height_is_what_pack_cylinder_fills_and_a_rig_grows_only_where_it_must():
+    rng = np.random.default_rng(2)
+    radii = 0.75e-3 * np.clip(rng.normal(1.0, 0.15, 1500), 0.7, 1.3)
+    need = lattice_fill_height(radii, R_CYL)
+    c = pack_cylinder(radii, R_CYL, Z0, Z0 + need, np.random.default_rng(0))  # exactly enough: it fits
+    top_layer_centre = Z0 + need - 0.5 * 2.1 * radii.max()  # layers one cell (2.1 largest radii) apart
+    assert np.isclose(c[:, 2].max(), top_layer_centre, atol=0.02 * radii.max())
+    with pytest.raises(ValueError, match="fill region ends"):
+        pack_cylinder(radii, R_CYL, Z0, Z0 + need - 1e-4, np.random.default_rng(0))
+    g = LiftingCylinderGeometry()
+    assert g.holding(g.fill_top_m - g.fill_bottom_m) is g  # a fill that fits keeps the rig as it is
+    taller = g.holding(0.100)
+    assert taller.fill_top_m >= g.fill_bottom_m + 0.100 and taller.fill_top_m <= g.fill_bottom_m + 0.1002
+    # the cylinder rises with the fill top; the fill waits for the top layer's longer fall
+    assert np.isclose(taller.cylinder_height_m - taller.fill_top_m, g.cylinder_height_m - g.fill_top_m)
+    fall = np.sqrt(2 * taller.fill_top_m / 9.81) - np.sqrt(2 * g.fill_top_m / 9.81)
+    assert np.isclose(taller.fill_time_s - g.fill_time_s, fall)
+    taller.validate()
+
+
+def test_the_batterys_largest_draws_fit_its_lifting_cylinder():
+    # the blind draw's two-effect twin (README, seed 8) that overflowed the 86 mm fill: elongation
+    # 1.58 with polydispersity 0.14 needed 87 mm in the wide cylinder's 6,000 seeds
+    from dem.effects import seed_pour
+    from dem.rigs.battery import AOR_SETUPS
+    from dem.rigs.specimen import seed_radius_m
+    from dem.rigs.twin import BatterySimulator
+
+    spec = BatterySimulator().spec({}, {"elongation": 1.5842620326434913, "polydispersity": 0.14262513753901263})
+    name, diameter, _, _, n_real = AOR_SETUPS[2]
+    pour = seed_pour(spec, n_real, seed_radius_m(), np.random.default_rng([8009, 2]))
+    g = LiftingCylinderGeometry()
+    with pytest.raises(ValueError, match="fill region ends"):
+        pack_cylinder(pour.bounding_radii(), 0.5 * diameter, g.fill_bottom_m, g.fill_top_m, np.random.default_rng(0))
+    grown = g.holding(lattice_fill_height(pour.bounding_radii(), 0.5 * diameter))
+    assert grown.fill_top_m > g.fill_top_m
+    c = pack_cylinder(pour.bounding_radii(), 0.5 * diameter, grown.fill_bottom_m, grown.fill_top_m,
+                      np.random.default_rng(0))
+    assert len(c) == n_real

@@ -47,7 +47,7 @@ from dem.measure import measure_pile_angle, profile_curvature
 from dem.rigs import discharge as bulk
 from dem.rigs import drop
 from dem.rigs.incline import onset_angles
-from dem.rigs.lifting_cylinder import LiftingCylinderGeometry, LiftingCylinderTest
+from dem.rigs.lifting_cylinder import LiftingCylinderGeometry, LiftingCylinderTest, lattice_fill_height
 from dem.rigs.specimen import COMPONENTS, check_component, seed_radius_m
 
 SIZES = ("small", "real")
@@ -217,6 +217,9 @@ def _angle_of_repose(spec, seed, size, component):
         geometry = LiftingCylinderGeometry(cylinder_inner_diameter_m=diameter, lift_speed_m_s=speed, lift_height_m=0.0,
                                            fill_time_s=run["fill_time_s"], rest_max_s=run["rest_max_s"],
                                            lift_until_clear=True)
+        # a draw of large seeds (elongated, and polydisperse: the lattice cell is the largest's)
+        # gets a taller cylinder rather than an error; every other draw keeps the rig as it is
+        geometry = geometry.holding(lattice_fill_height(pour.bounding_radii(), 0.5 * diameter))
         test = LiftingCylinderTest(spec.materials, spec.model, seed=seed, geometry=geometry, pour=pour,
                                    dt_fraction=spec.dt_fraction(BULK_DT_FRACTION), air=spec.air)
         result = test.run()

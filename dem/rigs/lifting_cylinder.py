@@ -87,6 +87,20 @@ class LiftingCylinderGeometry:
             raise ValueError(f"fill top {self.fill_top_m} m is above the cylinder top "
                              f"{self.cylinder_height_m + self.cylinder_gap_m} m")
 
+    def holding(self, fill_height_m: float) -> "LiftingCylinderGeometry":
+        """This geometry if its fill region holds `fill_height_m` of fill (lattice_fill_height);
+        else the same rig with the fill top and the cylinder raised together until it does, and
+        the fill time lengthened by the extra free-fall time of the top layer, so the bed is at
+        rest when the lift begins as it was in the shorter cylinder. A rig that must pour larger
+        draws (a twin's elongated, polydisperse seeds) keeps its geometry wherever they fit."""
+        extra = self.fill_bottom_m + fill_height_m - self.fill_top_m
+        if extra <= 0:
+            return self
+        top = self.fill_top_m + extra + 1e-4  # a tenth of a mm above the last layer
+        fall = math.sqrt(2.0 * top / 9.81) - math.sqrt(2.0 * self.fill_top_m / 9.81)
+        return replace(self, fill_top_m=top, cylinder_height_m=self.cylinder_height_m + (top - self.fill_top_m),
+                       fill_time_s=self.fill_time_s + fall)
+
 
 _SWITCHES = {f.name for f in fields(LiftingCylinderGeometry) if isinstance(f.default, bool)}
 
@@ -146,11 +160,9 @@ def _finite_or_none(obj):
     return obj
 
 
-def _cylinder_lattice(cell: float, inner_radius_m: float, extent: float, z0: float, n_cells: int, z_top: float,
-                      layer: float | None = None):
-    """Lattice sites whose contents (reaching `extent` from the site) stay inside the cylinder;
-    layers `layer` apart (default: `cell`)."""
-    dz = cell if layer is None else layer
+def _lattice_layer(cell: float, inner_radius_m: float, extent: float) -> np.ndarray:
+    """(x, y) of one layer's lattice sites whose contents (reaching `extent` from the site) stay
+    inside the cylinder."""
     reach = inner_radius_m - extent - 1e-6
     if reach < 0:
         raise ValueError(f"particles of size {cell * 1e3:.2f} mm do not fit in a cylinder of radius "
@@ -161,12 +173,60 @@ def _cylinder_lattice(cell: float, inner_radius_m: float, extent: float, z0: flo
     layer = np.column_stack([gx[ring], gy[ring]])
     if len(layer) == 0:
         raise ValueError("the cylinder is too narrow for one lattice cell: use a wider cylinder")
-    n_layers = int(math.ceil(n_cells / len(layer)))
-    if z0 + n_layers * dz > z_top:
-        raise ValueError(f"the particles need {n_layers} lattice layers ({n_layers * dz * 1e3:.0f} mm) above "
-                         f"{z0 * 1e3:.0f} mm but the fill region ends at {z_top * 1e3:.0f} mm: use fewer particles "
-                         "or a taller cylinder / fill top")
-    return np.vstack([np.column_stack([layer, np.full(len(layer), z0 + (i + 0.5) * dz)]) for i in range(n_layers)])
+    return layer
+
+
+@dataclass(frozen=True)
+class _LatticePlan:
+    """How pack_cylinder lays particles of given bounding radii out: cubic cells `cell` wide,
+    layers `layer_m` apart, `n_cells` cells; small particles share a cell on a sub-lattice of
+    `per_axis`^3 sites `sub` apart; a cell's contents reach `extent` from its centre."""
+
+    cell: float
+    layer_m: float
+    extent: float
+    n_cells: int
+    per_axis: int
+    sub: float
+    big: np.ndarray
+
+    @classmethod
+    def of(cls, r: np.ndarray, half_thickness_m: np.ndarray | None) -> "_LatticePlan":
+        r_max = float(r.max())
+        cell = 2.1 * r_max
+        if half_thickness_m is not None:  # laid flat: one particle a cell, layers a thickness apart
+            return cls(cell, 2.1 * float(np.max(half_thickness_m)), 1.02 * r_max, len(r), 1, cell,
+                       np.ones(len(r), bool))
+        big = r > 0.5 * r_max
+        r_small = float(r[~big].max()) if (~big).any() else r_max
+        per_axis = max(1, int(cell / (2.1 * r_small)))
+        sub = cell / per_axis
+        n_small = int((~big).sum())
+        extent = 1.02 * r_max
+        if n_small:  # sub-lattice sites reach towards the cell's corners
+            extent = max(extent, math.sqrt(2.0) * (0.5 * cell - 0.5 * sub) + 1.02 * r_small)
+        return cls(cell, cell, extent, int(big.sum()) + int(math.ceil(n_small / per_axis**3)), per_axis, sub, big)
+
+    def n_layers(self, inner_radius_m: float) -> int:
+        return int(math.ceil(self.n_cells / len(_lattice_layer(self.cell, inner_radius_m, self.extent))))
+
+    def sites(self, inner_radius_m: float, z0: float, z_top: float) -> np.ndarray:
+        layer = _lattice_layer(self.cell, inner_radius_m, self.extent)
+        n_layers = self.n_layers(inner_radius_m)
+        if z0 + n_layers * self.layer_m > z_top:
+            raise ValueError(f"the particles need {n_layers} lattice layers ({n_layers * self.layer_m * 1e3:.0f} mm) "
+                             f"above {z0 * 1e3:.0f} mm but the fill region ends at {z_top * 1e3:.0f} mm: use fewer "
+                             "particles or a taller cylinder / fill top")
+        return np.vstack([np.column_stack([layer, np.full(len(layer), z0 + (i + 0.5) * self.layer_m)])
+                          for i in range(n_layers)])
+
+
+def lattice_fill_height(bounding_radii_m: np.ndarray, inner_radius_m: float,
+                        half_thickness_m: np.ndarray | None = None) -> float:
+    """The height pack_cylinder's lattice needs for these particles in a cylinder of this radius
+    (its layers times their spacing): a rig sizes its fill region by it before it packs."""
+    plan = _LatticePlan.of(np.asarray(bounding_radii_m, dtype=np.float64), half_thickness_m)
+    return plan.n_layers(inner_radius_m) * plan.layer_m
 
 
 def pack_cylinder(bounding_radii_m: np.ndarray, inner_radius_m: float, z_bottom_m: float, z_top_m: float,
@@ -180,26 +240,15 @@ def pack_cylinder(bounding_radii_m: np.ndarray, inner_radius_m: float, z_bottom_
     reach their bounding radius across and their half-thickness up and down): cells as wide as
     before but layers only 2.1 x the largest half-thickness apart, one particle a cell."""
     r = np.asarray(bounding_radii_m, dtype=np.float64)
+    plan = _LatticePlan.of(r, half_thickness_m)
+    sites = plan.sites(inner_radius_m, z_bottom_m, z_top_m)
     if half_thickness_m is not None:
         h = np.asarray(half_thickness_m, dtype=np.float64)
-        cell = 2.1 * float(r.max())
-        sites = _cylinder_lattice(cell, inner_radius_m, 1.02 * float(r.max()), z_bottom_m, len(r), z_top_m,
-                                  layer=2.1 * float(h.max()))
         order = np.lexsort((rng.random(len(sites)), sites[:, 2]))[:len(r)]
         centres = sites[order][rng.permutation(len(r))]
         return centres + rng.uniform(-1, 1, centres.shape) * (0.02 * h)[:, None]
-    r_max = float(r.max())
-    cell = 2.1 * r_max
-    big = r > 0.5 * r_max
-    r_small = float(r[~big].max()) if (~big).any() else r_max
-    per_axis = max(1, int(cell / (2.1 * r_small)))
-    sub = cell / per_axis
+    big, n_cells, per_axis, sub, cell = plan.big, plan.n_cells, plan.per_axis, plan.sub, plan.cell
     n_big, n_small = int(big.sum()), int((~big).sum())
-    n_cells = n_big + int(math.ceil(n_small / per_axis**3))
-    extent = 1.02 * r_max
-    if n_small:  # sub-lattice sites reach towards the cell's corners
-        extent = max(extent, math.sqrt(2.0) * (0.5 * cell - 0.5 * sub) + 1.02 * r_small)
-    sites = _cylinder_lattice(cell, inner_radius_m, extent, z_bottom_m, n_cells, z_top_m)
     # bottom layers first, random within each layer, cells shuffled between big and small
     order = np.lexsort((rng.random(len(sites)), sites[:, 2]))[:n_cells]
     owners = rng.permutation(np.r_[np.ones(n_big, bool), np.zeros(n_cells - n_big, bool)])
