@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Sequence
+from typing import Callable, Mapping, Sequence
 
 import numpy as np
 import pandas as pd
@@ -40,7 +40,11 @@ def candidates(component: str, names: Sequence[str] | None = None,
     bad = sorted(set(names) - set(EFFECTS))
     if bad:
         raise ValueError(f"unknown effects {bad}; the library has {', '.join(EFFECTS)}")
-    strengths = DEFAULT_STRENGTHS | dict(strengths or {})
+    unknown = sorted(set(strengths or {}) - set(names))
+    if unknown:
+        raise ValueError(f"strengths given for {unknown}, which are not among the candidates {names}")
+    given = {n: tuple(EFFECTS[n].check(float(v)) for v in values) for n, values in (strengths or {}).items()}
+    strengths = DEFAULT_STRENGTHS | given
     return [Candidate(n, EFFECTS[n].off, tuple(strengths[n]), discrete=(n == "rolling_type_c")) for n in names]
 
 
@@ -90,6 +94,9 @@ class GapLab:
     # type C went unseen.
     validation: int = 0
     effects: tuple[str, ...] | None = None      # the candidate library (default: all for the component)
+    # strengths at which a candidate's signature is simulated, where not the library's
+    # (dem.rigs.twin.DEFAULT_STRENGTHS): fewer for a battery whose runs are dear (a cluster pile)
+    strengths: Mapping[str, tuple[float, ...]] | None = None
     executor: object = None
     progress: Callable[[str], None] | None = None
     alpha: float = 0.01
@@ -102,6 +109,7 @@ class GapLab:
         if self.calibration_tests is None:
             self.calibration_tests = tuple(t for t in battery.CALIBRATION_TESTS
                                            if self.tests is None or t.split(".")[0] in self.tests)
+        self.candidates()  # refuses an unknown effect or strength before any battery run
 
     @property
     def stage(self) -> str:
@@ -115,7 +123,7 @@ class GapLab:
         return parameters(self.component, self.card)
 
     def candidates(self) -> list[Candidate]:
-        return candidates(self.component, self.effects)
+        return candidates(self.component, self.effects, self.strengths)
 
     def surrogate(self) -> Surrogate:
         """Built once from DEM battery runs (centre replicates, one step per parameter, the

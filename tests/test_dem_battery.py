@@ -193,7 +193,43 @@ def test_bad_arguments_are_refused_clearly(spec):
         battery.run_battery(spec, ["incline"])
     with pytest.raises(ValueError, match="size"):
         battery.TESTS["collision"].run(spec, size="medium")
-    assert [k.split(".")[0] for k, _ in battery.battery_responses(component="cluster")][-1] == "free_fall"
+    assert [k.split(".")[0] for k, _ in battery.battery_responses(component="stalk")][-1] == "free_fall"
+
+
+def test_the_cluster_battery_has_the_cluster_calibrations_pile_with_its_own_lab_spread():
+    # the seed's three set-ups and flank responses are not the cluster's: one pile, read by the chord
+    cluster = dict(battery.battery_responses(component="cluster"))
+    piles = [k for k in cluster if k.startswith("angle_of_repose.")]
+    assert piles == ["angle_of_repose.paper_angle_deg", "angle_of_repose.paper_cone_deg", "angle_of_repose.paper_toe_mm"]
+    assert cluster["angle_of_repose.paper_angle_deg"].real_sd == 1.6  # rough by a cluster radius, not a seed's
+    assert cluster["angle_of_repose.paper_toe_mm"].unit == "mm"
+    assert "angle_of_repose.paper_angle_deg" in battery.CALIBRATION_TESTS  # the paper's cluster angle calibrates
+    assert not any(k.startswith("angle_of_repose") for k, _ in battery.battery_responses(component="stalk"))
+
+
+def test_the_paper_cluster_data_is_its_measured_angle_and_the_cluster_ranges():
+    from app.gap import GapLab
+
+    table = GapLab(component="cluster", tests=("incline_steel", "angle_of_repose")).paper_measured()
+    angle = table[table.test == "angle_of_repose"]
+    assert angle.response.tolist() == ["paper_angle_deg"] and angle.value.tolist() == [30.93]  # Results, AoR
+    assert angle.sd.tolist() == [1.6] and set(table.component) == {"cluster"}
+    ranges = table[table.test != "angle_of_repose"].set_index("response")
+    # Table 3's cluster-cluster rolling friction 0.01-0.09 as data: midpoint, half width / 2
+    assert ranges.loc["cluster-cluster.rolling_friction", "value"] == pytest.approx(0.05)
+    assert ranges.loc["cluster-cluster.rolling_friction", "sd"] == pytest.approx(0.02)
+    assert len(ranges) == 6
+
+
+def test_the_cluster_pile_runs_and_spreads_out_of_its_cylinder(spec):
+    out = battery.run_battery(spec, ["angle_of_repose"], size="small", component="cluster")
+    assert list(out) == [k for k, _ in battery.battery_responses(["angle_of_repose"], component="cluster")]
+    # 250 clusters from a 60 mm cylinder: a heap (not a layer, not a standing column) whose edge
+    # lies beyond the cylinder wall; the chord may find it too low to read (NaN), never a wrong number
+    assert 10.0 < out["angle_of_repose.paper_cone_deg"] < 60.0
+    assert out["angle_of_repose.paper_toe_mm"] > 30.0
+    chord = out["angle_of_repose.paper_angle_deg"]
+    assert math.isnan(chord) or 0.0 < chord < 60.0
 
 
 def test_every_response_says_what_its_rig_can_read():
@@ -214,3 +250,12 @@ def test_battery_simulator_runs_on_its_own_thread_count_and_restores_the_callers
     before = numba.get_num_threads()
     assert BatterySimulator(threads=1).run({}, {}, 0) == {"x.y": 1.0}
     assert seen == [1] and numba.get_num_threads() == before
+
+
+def test_a_dear_battery_can_simulate_fewer_strengths_than_the_library():
+    from app.gap import GapLab
+    from dem.rigs.twin import DEFAULT_STRENGTHS
+
+    lab = GapLab(component="cluster", effects=("cohesion", "air_drag"), strengths={"cohesion": (2.5e4, 6.25e4)})
+    got = {c.name: c.strengths for c in lab.candidates()}
+    assert got == {"cohesion": (2.5e4, 6.25e4), "air_drag": DEFAULT_STRENGTHS["air_drag"]}

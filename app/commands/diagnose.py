@@ -24,6 +24,9 @@ def add_arguments(parser) -> None:
                         help="comma-separated tests (or test.response) the baseline is calibrated on "
                              "(default: the paper's angle of repose and single-particle tests)")
     parser.add_argument("--effects", default=None, help="comma-separated candidate effects (default: the library)")
+    parser.add_argument("--strength", action="append", default=[], metavar="EFFECT=S1,S2,...",
+                        help="strengths at which an effect's signature is simulated, instead of the library's "
+                             "(repeat per effect): fewer where a battery run is dear, e.g. cohesion=2.5e4,6.25e4")
     parser.add_argument("--store", default="runs/diagnosis.sqlite", help="run store of the battery runs")
     parser.add_argument("--workers", type=int, default=1, help="battery runs side by side")
     parser.add_argument("--alpha", type=float, default=0.01, help="significance of the gap gate")
@@ -38,12 +41,27 @@ def add_arguments(parser) -> None:
     parser.add_argument("--json", action="store_true")
 
 
+def parse_strengths(items) -> dict[str, tuple[float, ...]]:
+    """{effect: strengths} from --strength EFFECT=S1,S2 entries."""
+    out = {}
+    for item in items or ():
+        name, sep, values = item.partition("=")
+        try:
+            out[name.strip()] = tuple(float(v) for v in values.split(",") if v.strip())
+        except ValueError:
+            out[name.strip()] = ()
+        if not sep or not name.strip() or not out[name.strip()]:
+            raise ValueError(f"--strength {item!r}: write EFFECT=S1,S2,... with numbers, e.g. cohesion=2.5e4,6.25e4")
+    return out
+
+
 def lab_from_args(args, progress=None) -> GapLab:
     store = Path(args.store)
     store.parent.mkdir(parents=True, exist_ok=True)
     return GapLab(component=args.component, size=args.size, tests=battery_tests(args),
                   calibration_tests=tuple(args.calibration_tests.split(",")) if args.calibration_tests else None,
                   store=store, effects=tuple(args.effects.split(",")) if args.effects else None,
+                  strengths=parse_strengths(getattr(args, "strength", None)) or None,
                   executor=ProcessExecutor(args.workers) if args.workers > 1 else None, progress=progress,
                   alpha=args.alpha, validation=args.validation)
 

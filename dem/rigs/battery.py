@@ -13,7 +13,8 @@ test it counts), the friction ranges taken as angles atan(mu) since the lab read
 Everything else is an estimate from the reading method, stated with each response.
 
 Tests (component "seed"; the free-fall and single-particle tests also "cluster" and "stalk",
-see dem/rigs/specimen.py for their particles):
+see dem/rigs/specimen.py for their particles; the angle of repose also "cluster", on the cluster
+calibration's rig):
 
 | test            | family      | responses                                            |
 |-----------------|-------------|------------------------------------------------------|
@@ -84,7 +85,7 @@ class LabTest:
         if component not in self.components:
             raise ValueError(f"test {self.name} runs for {', '.join(self.components)}, not {component!r}")
         out = self.runner(spec, int(seed), size, component)
-        names = [r.name for r in self.responses]
+        names = [r.name for r in self.responses_for(component)]
         if list(out) != names:
             raise AssertionError(f"test {self.name} returned {list(out)}, declared {names}")
         return {k: float(v) for k, v in out.items()}
@@ -208,6 +209,8 @@ AOR_TOE_DIAMETERS = 1.5
 
 
 def _angle_of_repose(spec, seed, size, component):
+    if component == "cluster":
+        return _cluster_pile(spec, seed, size)
     out = {}
     run = AOR_RUN[size]
     for k, (name, diameter, speed, n_small, n_real) in enumerate(AOR_SETUPS):
@@ -245,6 +248,45 @@ AOR_SD = {
     "toe_mm": (1.5, "estimate: the pile's edge read with a ruler to +-1 mm, ragged by about a seed diameter"),
 }
 AOR_UNITS = {"angle_deg": "deg", "cone_deg": "deg", "curvature_1_m": "1/m", "toe_mm": "mm"}
+
+# The cluster pile: the rig of the cluster calibration (assets/calibration/cluster.toml: the four
+# kinds at the 8 mm representative size, EDEM rolling, a 100 mm cylinder; the paper gives none for
+# clusters) with both early ends of the seed protocol study (the lift ends once the cylinder is
+# clear, the fill once the bed is at rest). It is read by the chord, the reading validated for
+# clump piles, which needs a pile about 4.5 cluster sizes high: 1,000 clusters ("real"; the
+# calibration's). "small" (CI) pours 250 into a 60 mm cylinder: a pile about 3-4 sizes high, which
+# the chord often cannot read (a NaN), so it checks the plumbing, not the angle.
+CLUSTER_PILE_RUN = {"small": dict(n_particles=250, cylinder_inner_diameter_m=0.060),
+                    "real": dict(n_particles=None, cylinder_inner_diameter_m=None)}
+CLUSTER_SIZE_MM = 8.0
+CLUSTER_PILE_SD = {
+    "angle_deg": (1.6, "estimate: an angle gauge laid on a flank about 60 mm long that is rough by a cluster radius "
+                       "(4 mm) reads within +-atan(4/60) = +-3.8 deg (sd 2.2 deg), read on both flanks: 1.6 deg"),
+    "cone_deg": (1.9, "estimate: atan(H / R) from a pile about 40 mm high and 70 mm in toe radius, H read to 2 mm and "
+                      "R to 4 mm (the surface is rough by a cluster radius): 1.9 deg"),
+    "toe_mm": (8.0, "estimate: the pile's edge read with a ruler, ragged by about a cluster size (8 mm)"),
+}
+
+
+def _cluster_pile(spec, seed, size):
+    from dem.rigs.calibration import load_calibration_config  # the calibration rig, reused as it is
+
+    run = CLUSTER_PILE_RUN[size]
+    overrides = {"calibration": {"n_particles": run["n_particles"]} if run["n_particles"] else {},
+                 "geometry": {"lift_until_clear": True, "fill_until_settled": True}
+                 | ({"cylinder_inner_diameter_m": run["cylinder_inner_diameter_m"]}
+                    if run["cylinder_inner_diameter_m"] else {})}
+    sim = load_calibration_config("cluster", overrides=overrides).simulator
+    test = LiftingCylinderTest(spec.materials, spec.model, seed=seed, geometry=sim.geometry, pour=sim.pour(seed),
+                               dt_fraction=spec.dt_fraction(sim.dt_fraction), air=spec.air)
+    pile = test.run().pile
+    return {"paper_angle_deg": pile.chord_angle_deg, "paper_cone_deg": pile.cone_angle_deg,
+            "paper_toe_mm": pile.toe_radius_m * 1e3}
+
+
+def _cluster_pile_responses():
+    return tuple(Response(f"paper_{key}", AOR_UNITS[key], *CLUSTER_PILE_SD[key], AOR_BOUNDS[key])
+                 for key in CLUSTER_PILE_SD)
 AOR_BOUNDS = {"angle_deg": (-90.0, 90.0), "cone_deg": (0.0, 90.0), "toe_mm": (0.0, math.inf)}
 
 
@@ -324,8 +366,9 @@ def _build_tests() -> dict[str, LabTest]:
                 "(20 mm cylinder lifted at 0.05 m/s), lifted at 0.01 m/s, and a 40 mm cylinder at 0.05 m/s with "
                 "twice the seeds; per set-up the flank-fit angle and the cone angle atan(H / toe) (deg), the "
                 "flank's curvature from a quadratic profile fit (1/m, dem.measure.profile_curvature) and the toe "
-                "radius (mm).",
-                _aor_responses(), _angle_of_repose),
+                "radius (mm). Clusters: the cluster calibration's pile (1,000 clusters, 100 mm cylinder), read by "
+                "the chord from toe to apex, its cone angle and its toe radius.",
+                _aor_responses(), _angle_of_repose, ("seed", "cluster"), {"cluster": _cluster_pile_responses()}),
         LabTest("bulk_density", "bulk",
                 "Poured bulk density (kg/m^3): seeds poured into a steel cup and settled; the seed mass inside a "
                 "central region (two diameters clear of the wall, floor and surface) over its volume "

@@ -197,7 +197,9 @@ class PileSimulator:
         return hashlib.sha256(payload.encode()).hexdigest()[:10]
 
     # one pile ---------------------------------------------------------------------------------
-    def _pour(self, seed: int):
+    def pour(self, seed: int):
+        """What a pile of this simulator pours at `seed` (a lifting_cylinder.Pour; None for seeds,
+        which the rig makes itself): the mixture's population drawn with that seed."""
         if self.component == "seed":
             return None
         from shapes import load_shape_data, sample_population  # shapes sits below dem
@@ -222,7 +224,7 @@ class PileSimulator:
             radius = float(load_card_table(self.card_path)["shape"]["seed"]["model_radius_m"]["value"])
         test = LiftingCylinderTest(materials, self.contact_model(), n_particles=int(self.n_particles),
                                    seed=int(seed), component="seed", radius_m=radius, radius_sd_m=self.radius_sd_m,
-                                   geometry=self.geometry, pour=self._pour(seed),
+                                   geometry=self.geometry, pour=self.pour(seed),
                                    dt_fraction=self.dt_fraction if dt_fraction is None else dt_fraction)
         with threads_for(self.threads):
             return test.run()
