@@ -259,3 +259,14 @@ def test_a_dear_battery_can_simulate_fewer_strengths_than_the_library():
     lab = GapLab(component="cluster", effects=("cohesion", "air_drag"), strengths={"cohesion": (2.5e4, 6.25e4)})
     got = {c.name: c.strengths for c in lab.candidates()}
     assert got == {"cohesion": (2.5e4, 6.25e4), "air_drag": DEFAULT_STRENGTHS["air_drag"]}
+
+
+def test_the_baseline_steps_are_a_quarter_of_the_measured_ranges():
+    from dem.rigs.twin import PARAMETER_STEPS, component_parameters
+
+    cluster = {p.name: p for p in component_parameters("cluster")}
+    rolling = cluster["cluster-cluster.rolling_friction"]
+    assert rolling.measured_range == (0.01, 0.09) and rolling.step == pytest.approx(0.02)  # Table 3
+    assert cluster["cluster-steel.static_friction"].step == pytest.approx(0.25 * (0.79 - 0.46))  # Table 2
+    # the seed's are its quarter ranges rounded down, which its stored surrogate runs were made with
+    assert {p.name.split(".")[1]: p.step for p in component_parameters("seed")} == PARAMETER_STEPS

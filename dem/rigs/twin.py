@@ -78,6 +78,16 @@ class ParameterRow:
     measured_range: tuple[float, float] | None
 
 
+def _step(component: str, parameter: str, measured_range) -> float:
+    """The finite-difference step of a baseline parameter: a quarter of its measured range. The
+    seed keeps PARAMETER_STEPS, the quarter ranges rounded down, which its stored surrogate runs
+    were made with. For the cluster it matters: its pile reads 0.4-0.9 deg apart between seeds, and
+    a step of 0.01 in cluster-cluster mu_r (an eighth of its 0.01-0.09) moves it about 0.5 deg."""
+    if component == "seed" or not measured_range:
+        return PARAMETER_STEPS[parameter]
+    return 0.25 * (float(measured_range[1]) - float(measured_range[0]))
+
+
 def component_parameters(component: str = "seed", card: str | Path = DEFAULT_MATERIAL_CARD,
                          contact_set: str = "calibrated") -> list[ParameterRow]:
     materials = load_material_card(card, contact_set)
@@ -89,7 +99,7 @@ def component_parameters(component: str = "seed", card: str | Path = DEFAULT_MAT
         label = f"{component}-{other}"
         for p in PAIR_PARAMETERS:
             r = ranges.get(p, {}).get(label) or ranges.get(p, {}).get(f"{other}-{component}")
-            rows.append(ParameterRow(f"{label}.{p}", float(getattr(pair, p)), PARAMETER_STEPS[p],
+            rows.append(ParameterRow(f"{label}.{p}", float(getattr(pair, p)), _step(component, p, r),
                                      (float(r[0]), float(r[1])) if r else None))
     return rows
 
