@@ -248,6 +248,13 @@ AOR_SD = {
     "toe_mm": (1.5, "estimate: the pile's edge read with a ruler to +-1 mm, ragged by about a seed diameter"),
 }
 AOR_UNITS = {"angle_deg": "deg", "cone_deg": "deg", "curvature_1_m": "1/m", "toe_mm": "mm"}
+AOR_BOUNDS = {"angle_deg": (-90.0, 90.0), "cone_deg": (0.0, 90.0), "toe_mm": (0.0, math.inf)}
+
+
+def _aor_responses():
+    return tuple(Response(f"{name}_{key}", AOR_UNITS[key], *AOR_SD[key], AOR_BOUNDS.get(key, (-math.inf, math.inf)))
+                 for name, *_ in AOR_SETUPS for key in AOR_SD)
+
 
 # The cluster pile: the rig of the cluster calibration (assets/calibration/cluster.toml: the four
 # kinds at the 8 mm representative size, EDEM rolling, a 100 mm cylinder; the paper gives none for
@@ -258,7 +265,6 @@ AOR_UNITS = {"angle_deg": "deg", "cone_deg": "deg", "curvature_1_m": "1/m", "toe
 # the chord often cannot read (a NaN), so it checks the plumbing, not the angle.
 CLUSTER_PILE_RUN = {"small": dict(n_particles=250, cylinder_inner_diameter_m=0.060),
                     "real": dict(n_particles=None, cylinder_inner_diameter_m=None)}
-CLUSTER_SIZE_MM = 8.0
 CLUSTER_PILE_SD = {
     "angle_deg": (1.6, "estimate: an angle gauge laid on a flank about 60 mm long that is rough by a cluster radius "
                        "(4 mm) reads within +-atan(4/60) = +-3.8 deg (sd 2.2 deg), read on both flanks: 1.6 deg"),
@@ -287,12 +293,6 @@ def _cluster_pile(spec, seed, size):
 def _cluster_pile_responses():
     return tuple(Response(f"paper_{key}", AOR_UNITS[key], *CLUSTER_PILE_SD[key], AOR_BOUNDS[key])
                  for key in CLUSTER_PILE_SD)
-AOR_BOUNDS = {"angle_deg": (-90.0, 90.0), "cone_deg": (0.0, 90.0), "toe_mm": (0.0, math.inf)}
-
-
-def _aor_responses():
-    return tuple(Response(f"{name}_{key}", AOR_UNITS[key], *AOR_SD[key], AOR_BOUNDS.get(key, (-math.inf, math.inf)))
-                 for name, *_ in AOR_SETUPS for key in AOR_SD)
 
 
 DENSITY_RUN = {"small": dict(n=700, cup_diameter_m=0.014), "real": dict(n=4000, cup_diameter_m=0.030)}
