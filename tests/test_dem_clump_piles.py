@@ -19,7 +19,7 @@ def poured_pile(component):
         "calibration": {"n_particles": n, "target": 30.0}, "geometry": QUICK | geometry})
     values = {r.name: 0.5 * (r.low + r.high) for r in cfg.factors.itertuples()}
     result = cfg.simulator.pile(values, seed=3)
-    pour = cfg.simulator._pour(3)  # the same draw the pile was poured from
+    pour = cfg.simulator.pour(3)  # the same draw the pile was poured from
     x, r = result.positions_m, result.radii_m
     assert len(x) == sum(len(pour.templates[k].radii_m) for k in pour.keys)  # every sphere is in the pile
     assert np.all(x[:, 2] - r > -0.1 * r.min())  # on the plate, none through it
