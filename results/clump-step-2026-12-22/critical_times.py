@@ -15,7 +15,7 @@ for component in ("seed", "cluster", "stalk", "mixture"):
         radius = float(load_card_table(sim_cfg.card_path)["shape"]["seed"]["model_radius_m"]["value"])
     test = LiftingCylinderTest(sim_cfg.materials(values), sim_cfg.contact_model(), n_particles=int(sim_cfg.n_particles),
                                seed=1, component="seed", radius_m=radius, radius_sd_m=sim_cfg.radius_sd_m,
-                               geometry=sim_cfg.geometry, pour=sim_cfg._pour(1), dt_fraction=sim_cfg.dt_fraction)
+                               geometry=sim_cfg.geometry, pour=sim_cfg.pour(1), dt_fraction=sim_cfg.dt_fraction)
     s = test.sim
     print(f"{component:8s} n {sim_cfg.n_particles:5d} dt_fraction {sim_cfg.dt_fraction}: T_R {s.t_rayleigh:.3e} s, "
           f"critical {s.t_critical:.3e} s = {s.t_critical / s.t_rayleigh:.3f} T_R, dt {s.dt:.3e} s "

@@ -8,7 +8,7 @@ from dem.timestep import clump_step_ratio
 
 cfg = load_calibration_config("mixture", "results/mixture-probe-2026-12-22/mixture-closure.toml")
 sim = cfg.simulator
-pour = sim._pour(1446155734)
+pour = sim.pour(1446155734)
 mats = sim.materials()
 steel = mats.material("steel")
 for key, t in sorted(pour.templates.items()):

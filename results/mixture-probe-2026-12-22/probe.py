@@ -22,7 +22,7 @@ for packing in ("lattice", "random"):
     g = sim.geometry
     t0 = time.perf_counter()
     test = LiftingCylinderTest(sim.materials(centre), sim.contact_model(), n_particles=sim.n_particles, seed=1,
-                               component="seed", radius_m=None, geometry=g, pour=sim._pour(1),
+                               component="seed", radius_m=None, geometry=g, pour=sim.pour(1),
                                dt_fraction=sim.dt_fraction)
     setup = time.perf_counter() - t0
     s = test.sim.state
