@@ -45,7 +45,8 @@ def candidates(component: str, names: Sequence[str] | None = None,
         raise ValueError(f"strengths given for {unknown}, which are not among the candidates {names}")
     given = {n: tuple(EFFECTS[n].check(float(v)) for v in values) for n, values in (strengths or {}).items()}
     strengths = DEFAULT_STRENGTHS | given
-    return [Candidate(n, EFFECTS[n].off, tuple(strengths[n]), discrete=(n == "rolling_type_c")) for n in names]
+    return [Candidate(n, EFFECTS[n].off, tuple(strengths[n]), discrete=(n == "rolling_type_c"), bounds=EFFECTS[n].bounds)
+            for n in names]
 
 
 

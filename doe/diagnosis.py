@@ -101,6 +101,9 @@ class Candidate:
     off: float
     strengths: tuple[float, ...]
     discrete: bool = False
+    # the values the effect's parameter can take at all: the profile's reach beyond the farthest
+    # simulated strength stops there (a cluster modulus factor of 0.1 must not reach below 0)
+    bounds: tuple[float, float] = (-np.inf, np.inf)
 
     def __post_init__(self):
         if not self.strengths or any(s == self.off for s in self.strengths):
@@ -110,7 +113,8 @@ class Candidate:
         if self.discrete:
             return np.array([self.off, *self.strengths])
         far = max(self.strengths, key=lambda s: abs(s - self.off))
-        return np.linspace(self.off, self.off + 1.25 * (far - self.off), n)
+        end = float(np.clip(self.off + 1.25 * (far - self.off), *self.bounds))
+        return np.linspace(self.off, end, n)
 
 
 # --------------------------------------------------------------------------------------------

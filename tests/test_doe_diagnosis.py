@@ -455,3 +455,11 @@ def test_the_gap_gate_rests_on_the_baseline_alone_so_null_cases_need_no_library(
             flagged += 1
             assert called_label(alone) == "unexplained"
     assert flagged >= 2  # the two effect cases open a gap: the comparison covered a flagged gate
+
+
+def test_a_candidates_profile_stops_at_what_its_parameter_can_take():
+    # a cluster modulus factor simulated down to 0.1 from 1: 1.25 x that reach would be -0.125
+    soft = Candidate("soft", 1.0, (0.3, 0.1), bounds=(1e-3, 1.0))
+    assert soft.grid()[0] == 1.0 and soft.grid()[-1] == 1e-3
+    assert Candidate("soft", 1.0, (0.3, 0.1)).grid()[-1] == pytest.approx(-0.125)  # unbounded: the old reach
+    assert Candidate("cohesion", 0.0, (1.0, 2.0), bounds=(0.0, 10.0)).grid()[-1] == 2.5  # inside: unchanged
