@@ -194,13 +194,20 @@ class GapLab:
             effects = {result.best: float(result.ranking.set_index("effect").loc[result.best, "strength"])}
         return theta, effects
 
-    def confirm(self, result: Diagnosis, measured: pd.DataFrame, seed: int = 500) -> dict:
-        """A real DEM battery at the refit point: held-out RMS z against the measurement."""
+    def confirm(self, result: Diagnosis, measured: pd.DataFrame, seed: int = 500, replicates: int = 1) -> dict:
+        """Real DEM batteries at the refit point, at seeds seed, seed + 1, ...: held-out RMS z of
+        their mean against the measurement. One run of a response whose DEM noise is as large as
+        the gap (a cluster pile: 2 deg between seeds) cannot refute the surrogate; `replicates`
+        runs divide that noise's variance by their number."""
+        if replicates < 1:
+            raise ValueError(f"replicates = {replicates}: confirm needs at least one DEM run")
         theta, effects = self.refit_point(result)
         for name, value in list(theta.items()):  # keep the engine's validity bounds
             lo, hi = PHYSICAL_LIMITS[name.split(".")[1]]
             theta[name] = min(max(value, lo), hi)
-        y = self.sim.run(theta, effects, seed)
+        seeds = [seed + k for k in range(replicates)]
+        runs = [self.sim.run(theta, effects, s) for s in seeds]
+        y = {k: float(np.mean([run[k] for run in runs])) for k in runs[0]}
         m = self.with_ranges(read_measured(measured, self.component))
         sur = self.surrogate()
         noise = dict(zip(sur.keys, sur.noise_sd))
@@ -211,7 +218,7 @@ class GapLab:
                 sd = r.sd
             else:
                 value = y[r.key]
-                sd = math.sqrt(r.sd**2 + noise.get(r.key, 0.0) ** 2)
+                sd = math.sqrt(r.sd**2 + noise.get(r.key, 0.0) ** 2 / replicates)
             role = "calibration" if r.test in self.calibration_tests or r.key in self.calibration_tests else "held-out"
             rows.append({"key": r.key, "role": role, "measured": r.value, "dem": value, "z": (r.value - value) / sd})
         df = pd.DataFrame(rows)
@@ -219,7 +226,8 @@ class GapLab:
         worst = float(df["z"].abs().max())
         # the surrogate is linear about its centre: far from it DEM may disagree, and then the
         # diagnosis' answer does not stand (z of 3 is the 0.3% two-sided level of one response)
-        return {"theta": theta, "effects": effects, "seed": seed,
+        return {"theta": theta, "effects": effects, "seed": seed, "seeds": seeds,
+                "runs": [{k: run[k] for k in run} for run in runs],
                 "held_out_rms_z": float(np.sqrt(np.mean(held["z"] ** 2))), "max_abs_z": worst,
                 "surrogate_holds": bool(worst < 3.0), "rows": df.to_dict(orient="records")}
 

@@ -41,6 +41,8 @@ def nothing_runs(monkeypatch):
     (["bench", "diagnose", "--kinds", "nulls", "--store", "{tmp}/b.sqlite"], "unknown case kinds ['nulls']"),
     (["bench", "diagnose", "--kinds", "null", "--effects", "moisture", "--store", "{tmp}/b.sqlite"],
      "unknown effects ['moisture']"),
+    (["diagnose", "paper", "--confirm", "--confirm-replicates", "0", "--store", "{tmp}/d.sqlite"],
+     "--confirm-replicates 0: give 1 or more DEM runs"),
     (["diagnose", "paper", "--strength", "cohesion", "--store", "{tmp}/d.sqlite"],
      "--strength 'cohesion': write EFFECT=S1,S2,... with numbers"),
     (["diagnose", "paper", "--effects", "air_drag", "--strength", "cohesion=1e4", "--store", "{tmp}/d.sqlite"],

@@ -83,3 +83,25 @@ def test_the_blind_benchmark_scores_its_cases_and_reuses_their_twins(lab):
     again = blind_benchmark(lab, 5, seed=7, executor=lab.executor, progress=messages.append)
     assert "5 of 5 twins found in the store, 0 to simulate" in messages
     pd.testing.assert_frame_equal(pd.DataFrame(again["case_rows"]), rows)  # the same twins, the same verdicts
+
+
+def test_the_dem_check_averages_its_replicate_runs(lab, monkeypatch):
+    # a response whose DEM noise is as large as the gap (a cluster pile) is judged on the mean of
+    # several seeds; here each seed's run is the real one shifted by its seed's offset from 500
+    result, case = diagnose(lab, {"air_drag": 0.8}, seed=14)
+    real_run = type(lab.sim).run
+    runs = []
+
+    def shifted(sim, theta, effects, seed):
+        out = {k: v + (seed - 500) for k, v in real_run(sim, theta, effects, seed).items()}
+        runs.append(seed)
+        return out
+    monkeypatch.setattr(type(lab.sim), "run", shifted)
+    c = lab.confirm(result, pd.DataFrame(case.measured), replicates=3)
+    assert c["seeds"] == [500, 501, 502] == runs
+    key = "free_fall.time_1m_s"
+    dem = {r["key"]: r["dem"] for r in c["rows"]}[key]
+    assert dem == pytest.approx(sum(run[key] for run in c["runs"]) / 3)
+    assert [run[key] - c["runs"][0][key] for run in c["runs"]] == pytest.approx([0.0, 1.0, 2.0])
+    with pytest.raises(ValueError, match="at least one DEM run"):
+        lab.confirm(result, pd.DataFrame(case.measured), replicates=0)

@@ -35,6 +35,9 @@ def add_arguments(parser) -> None:
                              "surrogate's own error and add it to every response's variance (default 0: off; "
                              "the table from --surrogate-csv shows it)")
     parser.add_argument("--confirm", action="store_true", help="run the real DEM battery at the refit point")
+    parser.add_argument("--confirm-replicates", type=int, default=1, metavar="N",
+                        help="DEM seeds at the refit point, averaged (default 1): more where one run's noise is "
+                             "as large as the gap, as for a cluster pile")
     parser.add_argument("--surrogate-csv", default=None, metavar="PATH",
                         help="also write the surrogate: per response its centre, DEM sd, sensitivities, and each "
                              "effect's change and DEM sd at each simulated strength")
@@ -67,6 +70,8 @@ def lab_from_args(args, progress=None) -> GapLab:
 
 
 def run(args) -> int:
+    if args.confirm_replicates < 1:
+        raise ValueError(f"--confirm-replicates {args.confirm_replicates}: give 1 or more DEM runs")
     lab = lab_from_args(args, progress=lambda m: print(m, file=sys.stderr))
     measured = lab.paper_measured() if args.measured == "paper" else read_measured(args.measured, args.component)
     result = lab.diagnose(measured)
@@ -78,7 +83,7 @@ def run(args) -> int:
     seen = lab.detectability(measured)
     out["detectability"] = json.loads(seen.to_json(orient="records"))
     if args.confirm:
-        out["confirmation"] = lab.confirm(result, measured)
+        out["confirmation"] = lab.confirm(result, measured, replicates=args.confirm_replicates)
     if args.json:
         print(json.dumps(out, indent=2))
         return 0
@@ -95,7 +100,8 @@ def run(args) -> int:
     print(seen.to_string(index=False))
     if args.confirm:
         c = out["confirmation"]
-        print(f"DEM at the refit point: held-out RMS z {c['held_out_rms_z']:.3f}, largest |z| {c['max_abs_z']:.2f}"
+        print(f"DEM at the refit point ({len(c['seeds'])} run(s)): held-out RMS z {c['held_out_rms_z']:.3f}, "
+              f"largest |z| {c['max_abs_z']:.2f}"
               + ("" if c["surrogate_holds"] else " -- the linear surrogate does not hold there: the answer above "
                  "does not stand"))
     return 0
