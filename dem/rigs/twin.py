@@ -81,8 +81,9 @@ class ParameterRow:
 def _step(component: str, parameter: str, measured_range) -> float:
     """The finite-difference step of a baseline parameter: a quarter of its measured range. The
     seed keeps PARAMETER_STEPS, the quarter ranges rounded down, which its stored surrogate runs
-    were made with. For the cluster it matters: its pile reads 0.4-0.9 deg apart between seeds, and
-    a step of 0.01 in cluster-cluster mu_r (an eighth of its 0.01-0.09) moves it about 0.5 deg."""
+    were made with. For the cluster it matters: its pile's chord scatters by 0.4-2.1 deg (sd) between
+    seeds (the cluster calibration's centre piles; the battery's, README), and a step of 0.01 in
+    cluster-cluster mu_r (an eighth of its 0.01-0.09) moves it about 0.5 deg (the screening)."""
     if component == "seed" or not measured_range:
         return PARAMETER_STEPS[parameter]
     return 0.25 * (float(measured_range[1]) - float(measured_range[0]))
