@@ -94,6 +94,9 @@ class GapLab:
     # lattice fill toppling) and widened every bulk response's variance until polydispersity and
     # type C went unseen.
     validation: int = 0
+    # seeds each parameter step is run at (doe.diagnosis.surrogate_points): 1 for the seed battery,
+    # whose runs move more with a step than between seeds; more for a cluster pile, which does not
+    step_seeds: int = 1
     effects: tuple[str, ...] | None = None      # the candidate library (default: all for the component)
     # strengths at which a candidate's signature is simulated, where not the library's
     # (dem.rigs.twin.DEFAULT_STRENGTHS): fewer for a battery whose runs are dear (a cluster pile)
@@ -111,6 +114,8 @@ class GapLab:
             self.calibration_tests = tuple(t for t in battery.CALIBRATION_TESTS
                                            if self.tests is None or t.split(".")[0] in self.tests)
         self.candidates()  # refuses an unknown effect or strength before any battery run
+        if not 1 <= self.step_seeds <= len(self.seeds):
+            raise ValueError(f"step_seeds = {self.step_seeds}: give 1 to {len(self.seeds)} (the centre's seeds)")
 
     @property
     def stage(self) -> str:
@@ -132,14 +137,14 @@ class GapLab:
         committed to the run store."""
         if self._surrogate is None:
             params, cands = self.parameters(), self.candidates()
-            pts = surrogate_points(params, cands, self.seeds, self.validation)
+            pts = surrogate_points(params, cands, self.seeds, self.validation, self.step_seeds)
             store = self._store()
             try:
                 results = evaluate(pts, self.sim, store, self.stage, self.executor, self.progress)
             finally:
                 if store is not None:
                     store.close()
-            self._surrogate = build_surrogate(self.sim.keys(), params, cands, results, self.seeds,
+            self._surrogate = build_surrogate(self.sim.keys(), params, cands, results, self.seeds, step_seeds=self.step_seeds,
                                               bounds=self.sim.bounds(), validation=self.validation)
         return self._surrogate
 
@@ -437,7 +442,7 @@ def blind_benchmark(lab: GapLab, n_cases: int, seed: int = 0, executor=None, pro
         "gate_power_calibration": calibration_of_power(df["gate_power"], df["gap_detected"]),
         "gate_flags_expected": float(df["gate_power"].sum()), "gate_flags_observed": int(df["gap_detected"].sum()),
         "surrogate_battery_runs": len(surrogate_points(sur.parameters, list(sur.candidates.values()), lab.seeds,
-                                                       lab.validation)),
+                                                       lab.validation, lab.step_seeds)),
         "wall_time_surrogate_s": t_sur, "wall_time_twins_s": t_twins,
         "wall_time_total_s": time.perf_counter() - t0,
         "failed_cases": failed,

@@ -361,19 +361,29 @@ def validation_thetas(parameters: Sequence[Parameter], n: int) -> list[dict[str,
     return [{p.name: float(c[i]) for p, c in zip(parameters, cols)} for i in range(n)]
 
 
+def _check_step_seeds(seeds: Sequence[int], step_seeds: int) -> None:
+    if not 1 <= step_seeds <= len(seeds):
+        raise ValueError(f"step_seeds = {step_seeds}: each parameter step is run at 1 to {len(seeds)} of the "
+                         f"centre's seeds {list(seeds)}")
+
+
 def surrogate_points(parameters: Sequence[Parameter], candidates: Sequence[Candidate],
-                     seeds: Sequence[int] = (0, 1), validation: int = 0) -> list[dict]:
-    """Centre at every seed, each parameter stepped at seeds[0], each candidate strength at every
-    seed: an effect can change the DEM noise itself (a cohesive column stands or falls), so its
-    curve carries its own replicate sd (EffectCurve.noise_sd). Then `validation` runs at
-    parameter sets spread over the calibration's region (validation_thetas), each at its own
-    seed, which measure the linear part's error (Surrogate.discrepancy_sd)."""
+                     seeds: Sequence[int] = (0, 1), validation: int = 0, step_seeds: int = 1) -> list[dict]:
+    """Centre at every seed, each parameter stepped at the first `step_seeds` seeds, each
+    candidate strength at every seed: an effect can change the DEM noise itself (a cohesive
+    column stands or falls), so its curve carries its own replicate sd (EffectCurve.noise_sd).
+    Then `validation` runs at parameter sets spread over the calibration's region
+    (validation_thetas), each at its own seed, which measure the linear part's error
+    (Surrogate.discrepancy_sd). One step a parameter is enough where a run's DEM noise is small
+    beside what a step moves; where it is not (a cluster pile scatters by 2 deg, a step moves it
+    by less), more step seeds average the noise out of the sensitivities."""
     if not seeds:
         raise ValueError("give at least one seed for the centre")
+    _check_step_seeds(seeds, step_seeds)
     centre = {p.name: p.nominal for p in parameters}
     pts = [point(centre, s) for s in seeds]
     for p in parameters:
-        pts.append(point({**centre, p.name: p.nominal + p.step}, seeds[0]))
+        pts.extend(point({**centre, p.name: p.nominal + p.step}, s) for s in seeds[:step_seeds])
     for c in candidates:
         for s in c.strengths:
             pts.extend(point(centre, seed, c.name, s) for seed in seeds)
@@ -383,9 +393,12 @@ def surrogate_points(parameters: Sequence[Parameter], candidates: Sequence[Candi
 
 def build_surrogate(keys: Sequence[str], parameters: Sequence[Parameter], candidates: Sequence[Candidate],
                     results: Sequence[Mapping[str, float]], seeds: Sequence[int] = (0, 1),
-                    bounds: Mapping[str, tuple[float, float]] | None = None, validation: int = 0) -> Surrogate:
+                    bounds: Mapping[str, tuple[float, float]] | None = None, validation: int = 0,
+                    step_seeds: int = 1) -> Surrogate:
     """The surrogate from the responses of `surrogate_points(parameters, candidates, seeds,
-    validation)`; `bounds` (by key) are the readable ranges its predictions are clipped to.
+    validation, step_seeds)`; `bounds` (by key) are the readable ranges its predictions are
+    clipped to. A sensitivity is the mean over its step seeds of the step's run minus the centre
+    at the same seed (common random numbers), over the step.
 
     The discrepancy: at each validation run, the response minus the linear prediction; its mean
     square less the DEM noise that error carries (one run's and the centre mean's, sd^2 (1 + 1/n
@@ -404,10 +417,11 @@ def build_surrogate(keys: Sequence[str], parameters: Sequence[Parameter], candid
     if not np.all(np.isfinite(centre)):
         bad = [keys[i] for i in np.flatnonzero(~np.all(np.isfinite(centre), axis=0))]
         raise ValueError(f"the baseline battery gave non-finite responses {bad}: check those rigs")
-    base = centre[0]  # the parameter steps share seeds[0]'s random numbers
+    _check_step_seeds(seeds, step_seeds)
     y0 = centre.mean(axis=0)
     noise = centre.std(axis=0, ddof=1) if n_seeds > 1 else np.zeros(len(keys))
-    J = np.column_stack([(vec(next(it)) - base) / p.step for p in parameters]) if parameters else np.zeros((len(keys), 0))
+    J = np.column_stack([np.mean([vec(next(it)) - centre[k] for k in range(step_seeds)], axis=0) / p.step
+                         for p in parameters]) if parameters else np.zeros((len(keys), 0))
     effects = {}
     for c in candidates:
         # (strength, seed, key); each seed's run minus the centre at the same seed (common

@@ -41,6 +41,7 @@ def nothing_runs(monkeypatch):
     (["bench", "diagnose", "--kinds", "nulls", "--store", "{tmp}/b.sqlite"], "unknown case kinds ['nulls']"),
     (["bench", "diagnose", "--kinds", "null", "--effects", "moisture", "--store", "{tmp}/b.sqlite"],
      "unknown effects ['moisture']"),
+    (["diagnose", "paper", "--step-seeds", "4", "--store", "{tmp}/d.sqlite"], "step_seeds = 4: give 1 to 3"),
     (["diagnose", "paper", "--confirm", "--confirm-replicates", "0", "--store", "{tmp}/d.sqlite"],
      "--confirm-replicates 0: give 1 or more DEM runs"),
     (["diagnose", "paper", "--strength", "cohesion", "--store", "{tmp}/d.sqlite"],

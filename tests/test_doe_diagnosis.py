@@ -463,3 +463,22 @@ def test_a_candidates_profile_stops_at_what_its_parameter_can_take():
     assert soft.grid()[0] == 1.0 and soft.grid()[-1] == 1e-3
     assert Candidate("soft", 1.0, (0.3, 0.1)).grid()[-1] == pytest.approx(-0.125)  # unbounded: the old reach
     assert Candidate("cohesion", 0.0, (1.0, 2.0), bounds=(0.0, 10.0)).grid()[-1] == 2.5  # inside: unchanged
+
+
+def test_replicated_steps_average_each_seeds_difference_into_the_sensitivity():
+    # a chaotic pile: every run has its own noise, whatever its seed shares with the centre's
+    def run(p):
+        rng = np.random.default_rng([p["seed"], int(1e6 * sum(p["theta"].values()))])
+        return {"aor.angle": 8 + 150 * p["theta"]["mu_r"] + rng.normal(0, 2.0)}
+
+    params = PARAMS[1:2]  # mu_r, stepped by 0.01: 1.5 deg, less than one run's noise
+    one = surrogate_points(params, [], seeds=(0, 1, 2))
+    three = surrogate_points(params, [], seeds=(0, 1, 2), step_seeds=3)
+    assert len(three) == len(one) + 2 and [p["seed"] for p in three[3:]] == [0, 1, 2]
+    y = [run(p)["aor.angle"] for p in three]
+    sur = build_surrogate(["aor.angle"], params, [], [run(p) for p in three], seeds=(0, 1, 2), step_seeds=3)
+    assert sur.J[0, 0] == pytest.approx(np.mean([y[3 + k] - y[k] for k in range(3)]) / 0.01)
+    assert build_surrogate(["aor.angle"], params, [], [run(p) for p in one], seeds=(0, 1, 2)).J[0, 0] == \
+        pytest.approx((y[3] - y[0]) / 0.01)  # one step: the seed-0 pair alone, as before
+    with pytest.raises(ValueError, match="step_seeds = 4"):
+        surrogate_points(params, [], seeds=(0, 1, 2), step_seeds=4)

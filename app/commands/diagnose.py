@@ -34,6 +34,9 @@ def add_arguments(parser) -> None:
                         help="battery runs spread over the parameters' region that measure the linear "
                              "surrogate's own error and add it to every response's variance (default 0: off; "
                              "the table from --surrogate-csv shows it)")
+    parser.add_argument("--step-seeds", type=int, default=GapLab.step_seeds, metavar="K",
+                        help="seeds each parameter's finite-difference step is run at, averaged (1 to 3; default 1): "
+                             "more where one run's DEM noise is as large as what a step moves, as for a cluster pile")
     parser.add_argument("--confirm", action="store_true", help="run the real DEM battery at the refit point")
     parser.add_argument("--confirm-replicates", type=int, default=1, metavar="N",
                         help="DEM seeds at the refit point, averaged (default 1): more where one run's noise is "
@@ -66,7 +69,7 @@ def lab_from_args(args, progress=None) -> GapLab:
                   store=store, effects=tuple(args.effects.split(",")) if args.effects else None,
                   strengths=parse_strengths(getattr(args, "strength", None)) or None,
                   executor=ProcessExecutor(args.workers) if args.workers > 1 else None, progress=progress,
-                  alpha=args.alpha, validation=args.validation)
+                  alpha=args.alpha, validation=args.validation, step_seeds=args.step_seeds)
 
 
 def run(args) -> int:
