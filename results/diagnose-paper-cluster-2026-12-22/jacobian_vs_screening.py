@@ -4,7 +4,8 @@ numbers) against the cluster calibration's Plackett-Burman screening (12 piles o
 measured ranges, results/cluster/tables/screening_effects.csv: the same chord reading of the
 same 1,000-cluster rig, without the early ends), in degrees per unit of each parameter.
 
-usage: python jacobian_vs_screening.py STORE.sqlite"""
+usage: python jacobian_vs_screening.py STORE.sqlite (a store with replicated steps, `--step-seeds`,
+also gives each step's mean over the seeds it has)"""
 import sys
 
 import numpy as np
@@ -31,8 +32,8 @@ print(f"centre piles (seeds {list(centre.index)}): {', '.join(f'{v:.2f}' for v i
       f"mean {centre.mean():.2f}, sd {sd:.2f} deg")
 screening = pd.read_csv("results/cluster/tables/screening_effects.csv").set_index("term")
 factors = pd.read_csv("results/cluster/tables/factors.csv").set_index("name")
-print("parameter | step | pile at the step | FD vs seed-0 centre, deg/unit | FD vs centre mean | "
-      "screening, deg/unit (t) | FD noise sd, deg/unit")
+print("parameter | step | pile at the step (seed 0) | FD vs seed-0 centre, deg/unit | FD vs centre mean | "
+      "FD over the step seeds stored (--step-seeds), deg/unit | screening, deg/unit (t) | one-step noise sd, deg/unit")
 for letter, name in LETTERS.items():
     p = next(q for q in params if q.name == name)
     moved = runs[clean & np.isclose(runs[name], p.nominal + p.step) & (runs.seed == 0)]
@@ -40,5 +41,8 @@ for letter, name in LETTERS.items():
     coef = float(screening.loc[letter, "coefficient"])  # per coded unit: half the range
     per_unit = coef / (0.5 * (factors.loc[letter, "high"] - factors.loc[letter, "low"]))
     noise = sd * np.sqrt(2.0) / p.step  # one pile against one pile, each with the centre's sd
+    steps = runs[clean & np.isclose(runs[name], p.nominal + p.step)].set_index("seed")[KEY]
+    diffs = [(steps.loc[k] - centre.loc[k]) / p.step for k in steps.index if k in centre.index]
+    replicated = f"{np.mean(diffs):.1f} (seeds {sorted(int(k) for k in steps.index)})"
     print(f"{name} | {p.step:g} | {y:.2f} | {(y - centre.loc[0]) / p.step:.1f} | {(y - centre.mean()) / p.step:.1f} | "
-          f"{per_unit:.1f} ({screening.loc[letter, 't']:.2f}) | {noise:.1f}")
+          f"{replicated} | {per_unit:.1f} ({screening.loc[letter, 't']:.2f}) | {noise:.1f}")
