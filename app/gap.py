@@ -23,8 +23,8 @@ from dem.rigs import battery
 from dem.rigs.calibration import PHYSICAL_LIMITS
 from dem.rigs.twin import (DEFAULT_STRENGTHS, TWIN_RANGES, BatterySimulator, candidate_effects,
                            component_parameters, twin_measurement)
-from doe.diagnosis import (Candidate, Diagnosis, Parameter, Surrogate, build_surrogate, diagnose, evaluate,
-                           range_rows, read_measured, surrogate_points)
+from doe.diagnosis import (Candidate, Diagnosis, Parameter, Surrogate, build_surrogate, check_step_seeds, diagnose,
+                           evaluate, range_rows, read_measured, surrogate_points)
 from doe.power import GatePower, calibration_of_power, detectability
 from doe.runstore import RunStore, run_key, utc_now
 
@@ -114,8 +114,7 @@ class GapLab:
             self.calibration_tests = tuple(t for t in battery.CALIBRATION_TESTS
                                            if self.tests is None or t.split(".")[0] in self.tests)
         self.candidates()  # refuses an unknown effect or strength before any battery run
-        if not 1 <= self.step_seeds <= len(self.seeds):
-            raise ValueError(f"step_seeds = {self.step_seeds}: give 1 to {len(self.seeds)} (the centre's seeds)")
+        check_step_seeds(self.seeds, self.step_seeds)
 
     @property
     def stage(self) -> str:

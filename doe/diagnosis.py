@@ -361,10 +361,10 @@ def validation_thetas(parameters: Sequence[Parameter], n: int) -> list[dict[str,
     return [{p.name: float(c[i]) for p, c in zip(parameters, cols)} for i in range(n)]
 
 
-def _check_step_seeds(seeds: Sequence[int], step_seeds: int) -> None:
+def check_step_seeds(seeds: Sequence[int], step_seeds: int) -> None:
     if not 1 <= step_seeds <= len(seeds):
-        raise ValueError(f"step_seeds = {step_seeds}: each parameter step is run at 1 to {len(seeds)} of the "
-                         f"centre's seeds {list(seeds)}")
+        raise ValueError(f"step_seeds = {step_seeds}: give 1 to {len(seeds)} (each parameter step is run at that "
+                         f"many of the centre's seeds {list(seeds)})")
 
 
 def surrogate_points(parameters: Sequence[Parameter], candidates: Sequence[Candidate],
@@ -379,7 +379,7 @@ def surrogate_points(parameters: Sequence[Parameter], candidates: Sequence[Candi
     by less), more step seeds average the noise out of the sensitivities."""
     if not seeds:
         raise ValueError("give at least one seed for the centre")
-    _check_step_seeds(seeds, step_seeds)
+    check_step_seeds(seeds, step_seeds)
     centre = {p.name: p.nominal for p in parameters}
     pts = [point(centre, s) for s in seeds]
     for p in parameters:
@@ -417,7 +417,7 @@ def build_surrogate(keys: Sequence[str], parameters: Sequence[Parameter], candid
     if not np.all(np.isfinite(centre)):
         bad = [keys[i] for i in np.flatnonzero(~np.all(np.isfinite(centre), axis=0))]
         raise ValueError(f"the baseline battery gave non-finite responses {bad}: check those rigs")
-    _check_step_seeds(seeds, step_seeds)
+    check_step_seeds(seeds, step_seeds)
     y0 = centre.mean(axis=0)
     noise = centre.std(axis=0, ddof=1) if n_seeds > 1 else np.zeros(len(keys))
     J = np.column_stack([np.mean([vec(next(it)) - centre[k] for k in range(step_seeds)], axis=0) / p.step
