@@ -23,8 +23,8 @@ from dem.rigs import battery
 from dem.rigs.calibration import PHYSICAL_LIMITS
 from dem.rigs.twin import (DEFAULT_STRENGTHS, TWIN_RANGES, BatterySimulator, candidate_effects,
                            component_parameters, twin_measurement)
-from doe.diagnosis import (Candidate, Diagnosis, Parameter, Surrogate, build_surrogate, check_step_seeds, diagnose,
-                           evaluate, range_rows, read_measured, surrogate_points)
+from doe.diagnosis import (Candidate, Diagnosis, Parameter, Surrogate, build_surrogate, check_design, check_step_seeds,
+                           diagnose, evaluate, point, range_rows, read_measured, surrogate_points)
 from doe.power import GatePower, calibration_of_power, detectability
 from doe.runstore import RunStore, run_key, utc_now
 
@@ -97,6 +97,9 @@ class GapLab:
     # seeds each parameter step is run at (doe.diagnosis.surrogate_points): 1 for the seed battery,
     # whose runs move more with a step than between seeds; more for a cluster pile, which does not
     step_seeds: int = 1
+    # a Plackett-Burman design over the measured ranges in place of the steps (0: the steps;
+    # doe.diagnosis.design_thetas): every run then informs every sensitivity
+    design_runs: int = 0
     effects: tuple[str, ...] | None = None      # the candidate library (default: all for the component)
     # strengths at which a candidate's signature is simulated, where not the library's
     # (dem.rigs.twin.DEFAULT_STRENGTHS): fewer for a battery whose runs are dear (a cluster pile)
@@ -115,6 +118,7 @@ class GapLab:
                                            if self.tests is None or t.split(".")[0] in self.tests)
         self.candidates()  # refuses an unknown effect or strength before any battery run
         check_step_seeds(self.seeds, self.step_seeds)
+        check_design(self.parameters(), self.design_runs, self.step_seeds)
 
     @property
     def stage(self) -> str:
@@ -136,7 +140,7 @@ class GapLab:
         committed to the run store."""
         if self._surrogate is None:
             params, cands = self.parameters(), self.candidates()
-            pts = surrogate_points(params, cands, self.seeds, self.validation, self.step_seeds)
+            pts = surrogate_points(params, cands, self.seeds, self.validation, self.step_seeds, self.design_runs)
             store = self._store()
             try:
                 results = evaluate(pts, self.sim, store, self.stage, self.executor, self.progress)
@@ -144,7 +148,8 @@ class GapLab:
                 if store is not None:
                     store.close()
             self._surrogate = build_surrogate(self.sim.keys(), params, cands, results, self.seeds, step_seeds=self.step_seeds,
-                                              bounds=self.sim.bounds(), validation=self.validation)
+                                              bounds=self.sim.bounds(), validation=self.validation,
+                                              design_runs=self.design_runs)
         return self._surrogate
 
     def with_ranges(self, measured: pd.DataFrame) -> pd.DataFrame:
@@ -202,7 +207,8 @@ class GapLab:
         """Real DEM batteries at the refit point, at seeds seed, seed + 1, ...: held-out RMS z of
         their mean against the measurement. One run of a response whose DEM noise is as large as
         the gap (a cluster pile: 2 deg between seeds) cannot refute the surrogate; `replicates`
-        runs divide that noise's variance by their number."""
+        runs divide that noise's variance by their number. The runs go side by side on the
+        lab's executor and into its run store, which a repeated check reads them from."""
         if replicates < 1:
             raise ValueError(f"replicates = {replicates}: confirm needs at least one DEM run")
         theta, effects = self.refit_point(result)
@@ -210,7 +216,14 @@ class GapLab:
             lo, hi = PHYSICAL_LIMITS[name.split(".")[1]]
             theta[name] = min(max(value, lo), hi)
         seeds = [seed + k for k in range(replicates)]
-        runs = [self.sim.run(theta, effects, s) for s in seeds]
+        (effect, strength), = effects.items() if effects else ((None, None),)
+        store = self._store()
+        try:
+            runs = evaluate([point(theta, s, effect, strength) for s in seeds], self.sim, store, self.stage,
+                            self.executor, self.progress)
+        finally:
+            if store is not None:
+                store.close()
         y = {k: float(np.mean([run[k] for run in runs])) for k in runs[0]}
         m = self.with_ranges(read_measured(measured, self.component))
         sur = self.surrogate()
@@ -441,7 +454,7 @@ def blind_benchmark(lab: GapLab, n_cases: int, seed: int = 0, executor=None, pro
         "gate_power_calibration": calibration_of_power(df["gate_power"], df["gap_detected"]),
         "gate_flags_expected": float(df["gate_power"].sum()), "gate_flags_observed": int(df["gap_detected"].sum()),
         "surrogate_battery_runs": len(surrogate_points(sur.parameters, list(sur.candidates.values()), lab.seeds,
-                                                       lab.validation, lab.step_seeds)),
+                                                       lab.validation, lab.step_seeds, lab.design_runs)),
         "wall_time_surrogate_s": t_sur, "wall_time_twins_s": t_twins,
         "wall_time_total_s": time.perf_counter() - t0,
         "failed_cases": failed,

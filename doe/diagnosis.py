@@ -11,7 +11,9 @@ of the battery is linear in the parameters and additive in one effect's strength
     y(theta, phi) = y0 + J (theta - theta0) + d_k(phi),
 
 J from one-sided finite differences with common random numbers (the same DEM seed as one of
-the centre's replicates), d_k through the DEM runs at the effect's strengths, each at every
+the centre's replicates), or, where one run's DEM noise is as large as what a step moves (a
+cluster pile), from a least-squares fit to a two-level Plackett-Burman design over the measured
+ranges (design_thetas; the fit's lack of fit becomes the discrepancy below), d_k through the DEM runs at the effect's strengths, each at every
 seed of the centre (exact at them, quadratic in between, with a leave-one-out sd of that
 interpolation). Each response has a DEM-noise sd from the replicates: the centre's for the
 baseline, along the effect's curve its own (EffectCurve.dem_sd: the larger of the neighbouring
@@ -61,6 +63,7 @@ import numpy as np
 import pandas as pd
 from scipy import stats
 
+from doe.plackett_burman import GENERATOR_ROWS, plackett_burman_matrix
 from doe.runstore import RunStore, run_key, utc_now
 
 RANGE_TEST = "measured_range"
@@ -234,6 +237,9 @@ class Surrogate:
     # (n_keys,) the linear part's own error over the parameters' region, from validation runs
     # (build_surrogate); 0 without them
     discrepancy_sd: np.ndarray | None = None
+    # (n_keys, n_params) the sensitivities' standard errors where a design fit them (build_surrogate
+    # with design_runs), else None: finite-difference steps give no error of their own
+    J_se: np.ndarray | None = None
 
     def __post_init__(self):
         if self.discrepancy_sd is None:
@@ -256,7 +262,8 @@ class Surrogate:
         bounds = None if self.bounds is None else np.vstack([self.bounds, np.tile([-np.inf, np.inf], (len(ranged), 1))])
         return Surrogate(keys, self.parameters, np.r_[self.y0, self.theta0[ranged]], np.vstack([self.J, rows]),
                          np.r_[self.noise_sd, np.zeros(len(ranged))], effects, dict(self.candidates), bounds,
-                         np.r_[self.discrepancy_sd, np.zeros(len(ranged))])
+                         np.r_[self.discrepancy_sd, np.zeros(len(ranged))],
+                         None if self.J_se is None else np.vstack([self.J_se, np.zeros_like(rows)]))
 
     def predict(self, theta: np.ndarray, effect: str | None = None, strength: float | None = None) -> np.ndarray:
         y = self.y0 + self.J @ (np.asarray(theta, dtype=float) - self.theta0)
@@ -292,6 +299,8 @@ class Surrogate:
                             "discrepancy_sd": self.discrepancy_sd})
         for j, p in enumerate(self.parameters):
             out[f"d/d {p.name}"] = self.J[:, j]
+            if self.J_se is not None:
+                out[f"se d/d {p.name}"] = self.J_se[:, j]
         for name, c in self.effects.items():
             for k, (s, d) in enumerate(zip(c.strengths[1:], c.delta[1:]), start=1):
                 out[f"{name}={s:g}"] = d
@@ -367,8 +376,39 @@ def check_step_seeds(seeds: Sequence[int], step_seeds: int) -> None:
                          f"many of the centre's seeds {list(seeds)})")
 
 
+DESIGN_SEED = 200  # the design runs' DEM seeds: DESIGN_SEED + i, apart from the centre's and the validation's
+
+
+def check_design(parameters: Sequence[Parameter], design_runs: int, step_seeds: int = 1) -> None:
+    """design_runs 0 (finite-difference steps) or a Plackett-Burman run count that holds the parameters."""
+    if design_runs == 0:
+        return
+    if step_seeds != 1:
+        raise ValueError(f"design_runs = {design_runs} replaces the parameter steps, so step_seeds = {step_seeds} "
+                         "has nothing to replicate: give one or the other")
+    if design_runs not in GENERATOR_ROWS or design_runs - 1 < len(parameters):
+        fits = [n for n in sorted(GENERATOR_ROWS) if n - 1 >= len(parameters)]
+        raise ValueError(f"design_runs = {design_runs}: give 0 (finite-difference steps) or a Plackett-Burman run "
+                         f"count that holds {len(parameters)} parameters: {fits}")
+
+
+def design_thetas(parameters: Sequence[Parameter], design_runs: int) -> list[dict[str, float]]:
+    """The runs of a Plackett-Burman design (Plackett & Burman 1946) of `design_runs` runs, each
+    parameter at the ends of its measured range (Tables 2-5: the region the calibration searches,
+    the range read as data), nominal +- step where it has none. Every run estimates every
+    sensitivity, so each carries the noise of the whole design, not of one step's pair of runs."""
+    if design_runs == 0:
+        return []
+    coded = plackett_burman_matrix(design_runs)[:, :len(parameters)]
+    lo = np.array([p.measured_range[0] if p.measured_range else p.nominal - abs(p.step) for p in parameters])
+    hi = np.array([p.measured_range[1] if p.measured_range else p.nominal + abs(p.step) for p in parameters])
+    values = np.where(coded > 0, hi, lo)
+    return [{p.name: float(v) for p, v in zip(parameters, row)} for row in values]
+
+
 def surrogate_points(parameters: Sequence[Parameter], candidates: Sequence[Candidate],
-                     seeds: Sequence[int] = (0, 1), validation: int = 0, step_seeds: int = 1) -> list[dict]:
+                     seeds: Sequence[int] = (0, 1), validation: int = 0, step_seeds: int = 1,
+                     design_runs: int = 0) -> list[dict]:
     """Centre at every seed, each parameter stepped at the first `step_seeds` seeds, each
     candidate strength at every seed: an effect can change the DEM noise itself (a cohesive
     column stands or falls), so its curve carries its own replicate sd (EffectCurve.noise_sd).
@@ -376,14 +416,21 @@ def surrogate_points(parameters: Sequence[Parameter], candidates: Sequence[Candi
     (validation_thetas), each at its own seed, which measure the linear part's error
     (Surrogate.discrepancy_sd). One step a parameter is enough where a run's DEM noise is small
     beside what a step moves; where it is not (a cluster pile scatters by 2 deg, a step moves it
-    by less), more step seeds average the noise out of the sensitivities."""
+    by less), more step seeds average the noise out of the sensitivities, and a design
+    (`design_runs` > 0: design_thetas, each run at its own seed, in place of the steps) averages
+    it out of all of them at once: with N runs over the whole measured range, each sensitivity's
+    variance is sigma^2 / (N a^2) at half range a, against 2 sigma^2 / h^2 for one step h."""
     if not seeds:
         raise ValueError("give at least one seed for the centre")
     check_step_seeds(seeds, step_seeds)
+    check_design(parameters, design_runs, step_seeds)
     centre = {p.name: p.nominal for p in parameters}
     pts = [point(centre, s) for s in seeds]
-    for p in parameters:
-        pts.extend(point({**centre, p.name: p.nominal + p.step}, s) for s in seeds[:step_seeds])
+    if design_runs:
+        pts.extend(point(t, DESIGN_SEED + i) for i, t in enumerate(design_thetas(parameters, design_runs)))
+    else:
+        for p in parameters:
+            pts.extend(point({**centre, p.name: p.nominal + p.step}, s) for s in seeds[:step_seeds])
     for c in candidates:
         for s in c.strengths:
             pts.extend(point(centre, seed, c.name, s) for seed in seeds)
@@ -394,11 +441,12 @@ def surrogate_points(parameters: Sequence[Parameter], candidates: Sequence[Candi
 def build_surrogate(keys: Sequence[str], parameters: Sequence[Parameter], candidates: Sequence[Candidate],
                     results: Sequence[Mapping[str, float]], seeds: Sequence[int] = (0, 1),
                     bounds: Mapping[str, tuple[float, float]] | None = None, validation: int = 0,
-                    step_seeds: int = 1) -> Surrogate:
+                    step_seeds: int = 1, design_runs: int = 0) -> Surrogate:
     """The surrogate from the responses of `surrogate_points(parameters, candidates, seeds,
-    validation, step_seeds)`; `bounds` (by key) are the readable ranges its predictions are
-    clipped to. A sensitivity is the mean over its step seeds of the step's run minus the centre
-    at the same seed (common random numbers), over the step.
+    validation, step_seeds, design_runs)`; `bounds` (by key) are the readable ranges its
+    predictions are clipped to. A sensitivity is the mean over its step seeds of the step's run
+    minus the centre at the same seed (common random numbers), over the step; with a design,
+    the least-squares slope over the centre's and the design's runs (_design_fit).
 
     The discrepancy: at each validation run, the response minus the linear prediction; its mean
     square less the DEM noise that error carries (one run's and the centre mean's, sd^2 (1 + 1/n
@@ -418,10 +466,22 @@ def build_surrogate(keys: Sequence[str], parameters: Sequence[Parameter], candid
         bad = [keys[i] for i in np.flatnonzero(~np.all(np.isfinite(centre), axis=0))]
         raise ValueError(f"the baseline battery gave non-finite responses {bad}: check those rigs")
     check_step_seeds(seeds, step_seeds)
+    check_design(parameters, design_runs, step_seeds)
     y0 = centre.mean(axis=0)
     noise = centre.std(axis=0, ddof=1) if n_seeds > 1 else np.zeros(len(keys))
-    J = np.column_stack([np.mean([vec(next(it)) - centre[k] for k in range(step_seeds)], axis=0) / p.step
-                         for p in parameters]) if parameters else np.zeros((len(keys), 0))
+    J_se = lack_of_fit = None
+    if design_runs:
+        thetas = design_thetas(parameters, design_runs)
+        runs = np.array([vec(next(it)) for _ in thetas])
+        X = np.vstack([np.zeros((n_seeds, len(parameters))),  # the centre: theta - theta0 = 0
+                       np.array([[t[p.name] - p.nominal for p in parameters] for t in thetas])])
+        y0, J, J_se, resid_var = _design_fit(keys, X, np.vstack([centre, runs]))
+        lack_of_fit = np.maximum(resid_var - noise**2, 0.0)
+    elif parameters:
+        J = np.column_stack([np.mean([vec(next(it)) - centre[k] for k in range(step_seeds)], axis=0) / p.step
+                             for p in parameters])
+    else:
+        J = np.zeros((len(keys), 0))
     effects = {}
     for c in candidates:
         # (strength, seed, key); each seed's run minus the centre at the same seed (common
@@ -443,15 +503,42 @@ def build_surrogate(keys: Sequence[str], parameters: Sequence[Parameter], candid
                                       np.vstack([np.zeros(len(keys)), d[order]]),
                                       None if sd is None else np.vstack([noise, sd[order]]))
     lim = None if bounds is None else np.array([bounds.get(k, (-np.inf, np.inf)) for k in keys], dtype=float)
-    sur = Surrogate(keys, list(parameters), y0, J, noise, effects, {c.name: c for c in candidates}, lim)
+    sur = Surrogate(keys, list(parameters), y0, J, noise, effects, {c.name: c for c in candidates}, lim, J_se=J_se)
+    if lack_of_fit is not None:
+        sur.discrepancy_sd = np.sqrt(lack_of_fit)
     thetas = validation_thetas(parameters, validation)
     if thetas:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)  # a response no validation run read: 0
             err = np.array([vec(next(it)) - sur.predict(np.array([t[p.name] for p in parameters])) for t in thetas])
             ms = np.nanmean(err**2, axis=0)
-        sur.discrepancy_sd = np.sqrt(np.maximum(np.nan_to_num(ms) - noise**2 * (1.0 + 1.0 / n_seeds), 0.0))
+        held_out = np.maximum(np.nan_to_num(ms) - noise**2 * (1.0 + 1.0 / n_seeds), 0.0)
+        # with a design too, the larger of its lack of fit and the validation runs' error
+        sur.discrepancy_sd = np.sqrt(np.maximum(held_out, sur.discrepancy_sd**2))
     return sur
+
+
+def _design_fit(keys: Sequence[str], X: np.ndarray, Y: np.ndarray):
+    """Per response, ordinary least squares of Y (runs, keys) on [1, X] (X: the runs' parameters
+    less the centre), over the runs that read it (finite): the intercept (the centre's value),
+    the slopes (J), their standard errors and the residual variance, which holds the DEM noise
+    and whatever a plane cannot follow over the design's region (curvature, interactions)."""
+    n_keys, n_par = Y.shape[1], X.shape[1]
+    A = np.hstack([np.ones((len(X), 1)), X])
+    y0, J, J_se, resid_var = np.zeros(n_keys), np.zeros((n_keys, n_par)), np.zeros((n_keys, n_par)), np.zeros(n_keys)
+    for i in range(n_keys):
+        ok = np.isfinite(Y[:, i])
+        dof = int(ok.sum()) - (n_par + 1)
+        if dof < 1 or np.linalg.matrix_rank(A[ok]) < n_par + 1:
+            raise ValueError(f"the design's runs read {keys[i]} in {int(ok.sum())} of {len(Y)}: too few to fit "
+                             f"{n_par} sensitivities and a centre with an error left over; check that rig, or "
+                             "use more design runs")
+        coef, *_ = np.linalg.lstsq(A[ok], Y[ok, i], rcond=None)
+        r = Y[ok, i] - A[ok] @ coef
+        resid_var[i] = float(r @ r) / dof
+        cov = np.linalg.inv(A[ok].T @ A[ok]) * resid_var[i]
+        y0[i], J[i], J_se[i] = coef[0], coef[1:], np.sqrt(np.diag(cov)[1:])
+    return y0, J, J_se, resid_var
 
 
 # --------------------------------------------------------------------------------------------

@@ -482,3 +482,89 @@ def test_replicated_steps_average_each_seeds_difference_into_the_sensitivity():
         pytest.approx((y[3] - y[0]) / 0.01)  # one step: the seed-0 pair alone, as before
     with pytest.raises(ValueError, match="step_seeds = 4"):
         surrogate_points(params, [], seeds=(0, 1, 2), step_seeds=4)
+
+
+# --------------------------------------------------------------------------------------------
+# sensitivities from a design (design_runs): for a rig whose one-run noise swamps a step
+# --------------------------------------------------------------------------------------------
+def linear_pile(p, sd=2.0):
+    """A chaotic pile: linear in every parameter, each run with noise of its own whatever its seed."""
+    t = p["theta"]
+    rng = np.random.default_rng([p["seed"], int(1e6 * sum(t.values()))])
+    return {"aor.angle": 8 + 20 * t["mu_s"] + 150 * t["mu_r"] - 30 * t["e"] + rng.normal(0, sd),
+            "incline.slide": 2.0 * t["mu_s"], "aor.bent": 40 * (t["mu_s"] - 0.6) * (t["e"] - 0.43) / 0.0024}
+
+
+def test_a_design_puts_each_parameter_at_the_ends_of_its_measured_range():
+    from doe.diagnosis import DESIGN_SEED, design_thetas
+
+    pts = surrogate_points(PARAMS, [], seeds=(0, 1, 2), design_runs=8)
+    assert len(pts) == 3 + 8 and [p["seed"] for p in pts[3:]] == [DESIGN_SEED + i for i in range(8)]
+    thetas = design_thetas(PARAMS, 8)
+    for p in PARAMS:
+        values = sorted(t[p.name] for t in thetas)
+        assert values == [p.measured_range[0]] * 4 + [p.measured_range[1]] * 4  # balanced, exact ends
+    no_range = [Parameter("k", 2.0, 0.5)]
+    assert sorted(t["k"] for t in design_thetas(no_range, 8)) == [1.5] * 4 + [2.5] * 4  # nominal +- step
+
+
+def test_a_design_recovers_a_plane_exactly_and_reads_what_a_plane_misses():
+    keys = ["aor.angle", "incline.slide", "aor.bent"]
+    pts = surrogate_points(PARAMS, [], seeds=(0, 1, 2), design_runs=12)
+    sur = build_surrogate(keys, PARAMS, [], [linear_pile(p, sd=0.0) for p in pts], seeds=(0, 1, 2), design_runs=12)
+    assert sur.J[0] == pytest.approx([20.0, 150.0, -30.0], rel=1e-9)
+    assert sur.J[1] == pytest.approx([2.0, 0.0, 0.0], abs=1e-9)
+    assert sur.y0[0] == pytest.approx(8 + 20 * 0.55 + 150 * 0.03 - 30 * 0.45, rel=1e-12)  # the centre itself
+    assert sur.discrepancy_sd[:2] == pytest.approx([0.0, 0.0], abs=1e-9) and sur.J_se[:2].max() < 1e-9
+    # an interaction of mu_s and e: no plane follows it over the box, and the lack of fit says so
+    assert sur.discrepancy_sd[2] > 1.0 and sur.J_se[2].min() > 0.0
+    assert {"se d/d mu_r"} <= set(sur.to_frame().columns)
+
+
+def test_a_designs_sensitivities_carry_the_noise_of_all_its_runs_not_of_one_step():
+    # 300 draws of a 2-deg-noise pile: the spread of d angle / d mu_r against least-squares
+    # theory, sigma^2 [(A'A)^-1]_jj with A the centre's and the design's runs; the spread of a
+    # sample sd of 300 draws is 4% (1/sqrt(2 n)), so 12% is three of them
+    from doe.diagnosis import design_thetas
+
+    sd = 2.0
+    X = np.array([[p.nominal for p in PARAMS]] * 3 + [[t[p.name] for p in PARAMS] for t in design_thetas(PARAMS, 12)])
+    A = np.hstack([np.ones((len(X), 1)), X - X[0]])
+    theory = sd * np.sqrt(np.linalg.inv(A.T @ A)[2, 2])
+    design, steps, se = [], [], []
+    for draw in range(300):
+        def run(p):
+            return linear_pile({**p, "seed": p["seed"] + 1000 * draw}, sd)
+
+        pd_ = surrogate_points(PARAMS, [], seeds=(0, 1, 2), design_runs=12)
+        sur = build_surrogate(["aor.angle"], PARAMS, [], [run(p) for p in pd_], seeds=(0, 1, 2), design_runs=12)
+        design.append(sur.J[0, 1])
+        se.append(sur.J_se[0, 1])
+        ps = surrogate_points(PARAMS, [], seeds=(0, 1, 2))
+        steps.append(build_surrogate(["aor.angle"], PARAMS, [], [run(p) for p in ps], seeds=(0, 1, 2)).J[0, 1])
+    assert np.mean(design) == pytest.approx(150.0, abs=3 * theory / np.sqrt(300))  # unbiased
+    assert np.std(design, ddof=1) == pytest.approx(theory, rel=0.12)
+    assert np.sqrt(np.mean(np.square(se))) == pytest.approx(theory, rel=0.12)  # its own error says so
+    # one step of 0.01 against its centre seed, independent noise: sd sqrt(2) sigma / 0.01 = 283
+    assert np.std(steps, ddof=1) == pytest.approx(np.sqrt(2) * sd / 0.01, rel=0.12)
+    assert np.std(steps, ddof=1) > 10 * theory
+
+
+def test_a_design_refuses_what_it_cannot_fit_and_fits_around_a_missed_reading():
+    with pytest.raises(ValueError, match=r"design_runs = 10: .*\[8, 12, 16, 20, 24\]"):
+        surrogate_points(PARAMS, [], seeds=(0, 1, 2), design_runs=10)
+    with pytest.raises(ValueError, match="step_seeds = 2 has nothing to replicate"):
+        surrogate_points(PARAMS, [], seeds=(0, 1, 2), design_runs=8, step_seeds=2)
+    many = [Parameter(f"p{i}", 1.0, 0.1, (0.5, 1.5)) for i in range(8)]
+    with pytest.raises(ValueError, match=r"holds 8 parameters: \[12, 16, 20, 24\]"):
+        surrogate_points(many, [], seeds=(0, 1), design_runs=8)
+    keys = ["aor.angle", "incline.slide", "aor.bent"]
+    pts = surrogate_points(PARAMS, [], seeds=(0, 1, 2), design_runs=12)
+    results = [linear_pile(p, sd=0.0) for p in pts]
+    results[5] = {**results[5], "incline.slide": float("nan")}  # one run's incline missed its onset
+    sur = build_surrogate(keys, PARAMS, [], results, seeds=(0, 1, 2), design_runs=12)
+    assert sur.J[1] == pytest.approx([2.0, 0.0, 0.0], abs=1e-9)
+    for r in results[3:14]:
+        r["incline.slide"] = float("nan")  # 4 of 15 read: 4 coefficients leave no error
+    with pytest.raises(ValueError, match="read incline.slide in 4 of 15"):
+        build_surrogate(keys, PARAMS, [], results, seeds=(0, 1, 2), design_runs=12)

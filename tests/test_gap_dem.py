@@ -6,6 +6,8 @@ Each case is a digital twin (`reposelab twin`): a "real" seed with or without an
 effect, its true contact parameters off the surrogate's centre, measured with each response's
 real replicate noise. The diagnosis sees only the measured table.
 """
+import dataclasses
+
 import pandas as pd
 import pytest
 
@@ -85,10 +87,12 @@ def test_the_blind_benchmark_scores_its_cases_and_reuses_their_twins(lab):
     pd.testing.assert_frame_equal(pd.DataFrame(again["case_rows"]), rows)  # the same twins, the same verdicts
 
 
-def test_the_dem_check_averages_its_replicate_runs(lab, monkeypatch):
+def test_the_dem_check_averages_its_replicate_runs_and_stores_them(lab, monkeypatch, tmp_path):
     # a response whose DEM noise is as large as the gap (a cluster pile) is judged on the mean of
-    # several seeds; here each seed's run is the real one shifted by its seed's offset from 500
+    # several seeds; here each seed's run is the real one shifted by its seed's offset from 500,
+    # in this process (no worker processes, which would not see the patch) and a store of its own
     result, case = diagnose(lab, {"air_drag": 0.8}, seed=14)
+    lab = dataclasses.replace(lab, executor=None, store=tmp_path / "confirm.sqlite")
     real_run = type(lab.sim).run
     runs = []
 
@@ -103,5 +107,36 @@ def test_the_dem_check_averages_its_replicate_runs(lab, monkeypatch):
     dem = {r["key"]: r["dem"] for r in c["rows"]}[key]
     assert dem == pytest.approx(sum(run[key] for run in c["runs"]) / 3)
     assert [run[key] - c["runs"][0][key] for run in c["runs"]] == pytest.approx([0.0, 1.0, 2.0])
+    again = lab.confirm(result, pd.DataFrame(case.measured), replicates=3)
+    assert runs == [500, 501, 502] and again["runs"] == c["runs"]  # read from the store, not rerun
     with pytest.raises(ValueError, match="at least one DEM run"):
         lab.confirm(result, pd.DataFrame(case.measured), replicates=0)
+
+
+def test_a_design_fits_the_single_particle_tests_secants_over_the_measured_ranges(lab):
+    # a Plackett-Burman design over the measured ranges (design_runs) in place of the steps; its
+    # slopes are the secants of each test's own theory between the ends of its parameter's range:
+    # collision restitution = e (1, within the engine's 2% restitution tolerance), rebound height
+    # ratio = e^2 (e_lo + e_hi), onset angles atan(mu) in degrees (the incline tilts in steps of
+    # 0.05 deg, 2% of the rolling angle's span and under 1% of the sliding angle's)
+    import math
+
+    design = GapLab(tests=TESTS, calibration_tests=CALIBRATION, effects=(), store=lab.store, seeds=(0,),
+                    design_runs=8)
+    sur = design.surrogate()
+    j = {(k, p.name): sur.J[i, m] for i, k in enumerate(sur.keys) for m, p in enumerate(sur.parameters)}
+    ranges = {p.name: p.measured_range for p in sur.parameters}
+
+    def secant(f, name):
+        lo, hi = ranges[name]
+        return (f(hi) - f(lo)) / (hi - lo)
+
+    assert j["collision.restitution", "seed-seed.restitution"] == pytest.approx(1.0, rel=0.02)
+    assert j["rebound.ratio_200mm", "seed-steel.restitution"] == pytest.approx(
+        secant(lambda e: e * e, "seed-steel.restitution"), rel=0.04)  # e^2: twice e's tolerance
+    assert j["incline_steel.rolling_angle_deg", "seed-steel.rolling_friction"] == pytest.approx(
+        secant(lambda m: math.degrees(math.atan(m)), "seed-steel.rolling_friction"), rel=0.02)
+    assert j["incline_steel.sliding_angle_deg", "seed-steel.static_friction"] == pytest.approx(
+        secant(lambda m: math.degrees(math.atan(m)), "seed-steel.static_friction"), rel=0.01)
+    # what a parameter cannot move stays still: the free fall knows no contact parameter
+    assert abs(sur.J[sur.keys.index("free_fall.time_1m_s")]).max() < 1e-9
