@@ -265,3 +265,43 @@ def test_diagnose_in_the_browser_shows_the_verdict_and_ranking(gui):
             assert s.result is not None and s.result.best == "cohesion"
         finally:
             browser.close()
+
+
+def test_the_battery_folder_chooses_how_the_sensitivities_are_measured():
+    # a Plackett-Burman design in place of the steps reaches the GapLab the session builds; a
+    # design that cannot hold the component's parameters is refused and changes nothing
+    changed = []
+    s = GapSession(store=None, on_change=lambda: changed.append(1))
+    assert "one step a parameter" in s.describe()
+    s.set_battery("small", None, design_runs=12)
+    assert s.lab().design_runs == 12 and "12-run design" in s.describe() and changed == [1]
+    with pytest.raises(ValueError, match="design_runs = 10"):
+        s.set_battery("real", None, design_runs=10)
+    assert (s.size, s.design_runs, changed) == ("small", 12, [1])
+
+
+@pytest.mark.browser
+@pytest.mark.skipif(not chromium_available(), reason=f"{CHROMIUM} not installed (apt-get install chromium)")
+def test_the_sensitivities_dropdown_in_the_browser_reaches_the_session():
+    from playwright.sync_api import sync_playwright
+
+    from app.gui.lab import start_lab, stop_lab
+
+    gui = start_lab(port=0, light_rendering=True, gap=GapSession(store=None))  # no DEM run: none is asked for
+    try:
+        with sync_playwright() as p:
+            browser = p.chromium.launch(executable_path=CHROMIUM, args=FLAGS)
+            try:
+                page = browser.new_page(viewport={"width": 900, "height": 900})
+                page.set_default_timeout(60_000)
+                page.goto(gui.url)
+                page.get_by_role("tab", name="Gap").click()
+                page.get_by_text("Battery", exact=True).click()
+                page.get_by_role("combobox", name="Sensitivities").click()
+                page.get_by_role("option", name="design, 12 runs").click()
+                assert wait(lambda: gui.gap.session.design_runs == 12, 20)
+                page.get_by_text("12-run design").first.wait_for(timeout=20_000)  # the header says so
+            finally:
+                browser.close()
+    finally:
+        stop_lab(gui)

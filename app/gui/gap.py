@@ -32,12 +32,13 @@ from typing import Callable, Sequence
 import numpy as np
 import pandas as pd
 
-from app.gap import paper_measured
+from app.gap import paper_measured, parameters
 from app.gui.tables import format_cell, markdown_table
 from dem.effects import EFFECTS
 from dem.materials import DEFAULT_MATERIAL_CARD, PAIR_PARAMETERS, load_card_table, load_material_card
 from doe.diagnosis import (MEASURED_COLUMNS, RANGE_TEST, Candidate, Diagnosis, Parameter, Surrogate,
-                           build_surrogate, diagnose, range_rows, read_measured, surrogate_points)
+                           build_surrogate, check_design, diagnose, range_rows, read_measured, surrogate_points)
+from doe.plackett_burman import GENERATOR_ROWS
 from doe.power import detectability
 
 log = logging.getLogger("reposelab.gui")
@@ -236,6 +237,14 @@ def synthetic_lab(component: str = "seed", card_path: str | Path = DEFAULT_MATER
                         component, label="synthetic linear battery (invented numbers, no DEM)")
 
 
+# the Battery folder's choices of how the surrogate measures its sensitivities: design_runs
+SENSITIVITIES = {"one step a parameter": 0, **{f"design, {n} runs": n for n in GENERATOR_ROWS}}
+
+
+def _sensitivity_label(design_runs: int) -> str:
+    return next(k for k, v in SENSITIVITIES.items() if v == design_runs)
+
+
 # --------------------------------------------------------------------------------------------
 # the tab's state
 # --------------------------------------------------------------------------------------------
@@ -246,12 +255,13 @@ class GapSession:
 
     def __init__(self, lab=None, component: str = "seed", size: str = "small",
                  store: str | Path | None = "runs/diagnosis.sqlite", card_path: str | Path = DEFAULT_MATERIAL_CARD,
-                 alpha: float = 0.01, on_change: Callable[[], None] | None = None):
+                 alpha: float = 0.01, on_change: Callable[[], None] | None = None, design_runs: int = 0):
         self._lab = lab
         self.injected = lab is not None
         self.component = lab.component if lab is not None else component
         self.size = size
         self.store = store
+        self.design_runs = design_runs  # 0: one finite-difference step a parameter (app.gap.GapLab)
         self.card_path = card_path
         self.alpha = alpha
         self.on_change = on_change or (lambda: None)
@@ -286,23 +296,30 @@ class GapSession:
             if self.store is not None:
                 Path(self.store).parent.mkdir(parents=True, exist_ok=True)
             self._lab = GapLab(component=self.component, size=self.size, card=str(self.card_path),
-                               store=self.store, progress=self._on_progress, alpha=self.alpha)
+                               store=self.store, progress=self._on_progress, alpha=self.alpha,
+                               design_runs=self.design_runs)
         return self._lab
 
     def describe(self) -> str:
         if self.injected:
             return getattr(self._lab, "label", f"injected {type(self._lab).__name__}")
-        return (f"DEM test battery ({self.size}); runs stored in `{self.store}`" if self.store else
-                f"DEM test battery ({self.size}), runs not stored")
+        how = f"a {self.design_runs}-run design" if self.design_runs else "one step a parameter"
+        return (f"DEM test battery ({self.size}, sensitivities from {how}); runs stored in `{self.store}`"
+                if self.store else f"DEM test battery ({self.size}, sensitivities from {how}), runs not stored")
 
-    def set_battery(self, size: str, store: str | None) -> None:
-        """Another battery size or run store: the next Diagnose builds its surrogate anew."""
+    def set_battery(self, size: str, store: str | None, design_runs: int | None = None) -> None:
+        """Another battery size, run store or way of measuring the sensitivities (design_runs:
+        0 for one step a parameter, else a Plackett-Burman design of that many runs over the
+        measured ranges): the next Diagnose builds its surrogate anew."""
         if self.injected:
             raise ValueError("this lab diagnoses with an injected surrogate; the battery settings do not apply")
         if self.running:
             raise ValueError(f"{self.running} is running; wait for it to finish")
-        if (size, store) != (self.size, self.store):
-            self.size, self.store = size, store or None
+        design_runs = self.design_runs if design_runs is None else int(design_runs)
+        if design_runs != self.design_runs:
+            check_design(parameters(self.component, self.card_path), design_runs)  # before anything changes
+        if (size, store, design_runs) != (self.size, self.store, self.design_runs):
+            self.size, self.store, self.design_runs = size, store or None, design_runs
             self._lab = None
             self.on_change()
 
@@ -753,9 +770,14 @@ class GapTab:
                 self.size = g.add_dropdown("Battery size", ("small", "real"), initial_value=session.size,
                                            hint="particle counts of the bulk tests")
                 self.store = g.add_text("Run store (.sqlite)", str(session.store or ""))
-                for h in (self.size, self.store):
+                self.sensitivities = g.add_dropdown(
+                    "Sensitivities", tuple(SENSITIVITIES), initial_value=_sensitivity_label(session.design_runs),
+                    hint="one DEM run a parameter step, or a Plackett-Burman design over the measured ranges, "
+                         "whose every run informs every sensitivity: for a battery whose runs scatter as much "
+                         "as a step moves them (a cluster pile)")
+                for h in (self.size, self.store, self.sensitivities):
                     h.on_update(host._guard("change the battery", lambda e: session.set_battery(
-                        self.size.value, self.store.value.strip() or None)))
+                        self.size.value, self.store.value.strip() or None, SENSITIVITIES[self.sensitivities.value])))
         self.run_button = g.add_button("Diagnose", icon=viser.Icon.STETHOSCOPE, color="green")
         self.run_button.on_click(host._guard("diagnose", self._on_diagnose))
         self.progress = g.add_progress_bar(0.0, visible=False, animated=True)
