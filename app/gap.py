@@ -29,6 +29,18 @@ from doe.power import GatePower, calibration_of_power, detectability
 from doe.runstore import RunStore, run_key, utc_now
 
 
+# the surrogate's sensitivities from a Plackett-Burman design over the measured ranges, where one
+# battery run's DEM noise swamps a parameter step: the cluster pile scatters by 2.1 deg between
+# seeds, and one-step sensitivities came out 5-18x the cluster calibration's screening; the
+# 12-run design's agree with it within one standard error (README, "The paper's cluster data").
+# Elsewhere 0: one step a parameter, which the seed battery's protocol-3 results were made with.
+DEFAULT_DESIGN_RUNS = {"cluster": 12}
+
+
+def default_design_runs(component: str) -> int:
+    return DEFAULT_DESIGN_RUNS.get(component, 0)
+
+
 def parameters(component: str, card=DEFAULT_MATERIAL_CARD) -> list[Parameter]:
     return [Parameter(p.name, p.nominal, p.step, p.measured_range) for p in component_parameters(component, card)]
 
@@ -98,8 +110,9 @@ class GapLab:
     # whose runs move more with a step than between seeds; more for a cluster pile, which does not
     step_seeds: int = 1
     # a Plackett-Burman design over the measured ranges in place of the steps (0: the steps;
-    # doe.diagnosis.design_thetas): every run then informs every sensitivity
-    design_runs: int = 0
+    # doe.diagnosis.design_thetas): every run then informs every sensitivity. None: the
+    # component's default (DEFAULT_DESIGN_RUNS)
+    design_runs: int | None = None
     effects: tuple[str, ...] | None = None      # the candidate library (default: all for the component)
     # strengths at which a candidate's signature is simulated, where not the library's
     # (dem.rigs.twin.DEFAULT_STRENGTHS): fewer for a battery whose runs are dear (a cluster pile)
@@ -118,6 +131,8 @@ class GapLab:
                                            if self.tests is None or t.split(".")[0] in self.tests)
         self.candidates()  # refuses an unknown effect or strength before any battery run
         check_step_seeds(self.seeds, self.step_seeds)
+        if self.design_runs is None:
+            self.design_runs = default_design_runs(self.component) if self.step_seeds == 1 else 0
         check_design(self.parameters(), self.design_runs, self.step_seeds)
 
     @property

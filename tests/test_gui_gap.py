@@ -278,6 +278,13 @@ def test_the_battery_folder_chooses_how_the_sensitivities_are_measured():
     with pytest.raises(ValueError, match="design_runs = 10"):
         s.set_battery("real", None, design_runs=10)
     assert (s.size, s.design_runs, changed) == ("small", 12, [1])
+    # the cluster's pile scatters as much as a step moves it: its default is the 12-run design,
+    # unless replicated steps are asked for
+    from app.gap import GapLab
+
+    assert GapSession(component="cluster", store=None).design_runs == 12
+    assert GapLab(component="cluster").design_runs == 12 and GapLab(component="seed").design_runs == 0
+    assert GapLab(component="cluster", step_seeds=3).design_runs == 0
 
 
 @pytest.mark.browser

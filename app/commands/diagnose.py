@@ -37,10 +37,10 @@ def add_arguments(parser) -> None:
     parser.add_argument("--step-seeds", type=int, default=GapLab.step_seeds, metavar="K",
                         help="seeds each parameter's finite-difference step is run at, averaged (1 to 3; default 1): "
                              "more where one run's DEM noise is as large as what a step moves, as for a cluster pile")
-    parser.add_argument("--design-runs", type=int, default=GapLab.design_runs, metavar="N",
+    parser.add_argument("--design-runs", type=int, default=None, metavar="N",
                         help="fit the sensitivities to an N-run Plackett-Burman design over the measured ranges "
-                             "instead of one finite-difference step each (8, 12, 16, 20 or 24; default 0: the steps): "
-                             "where one run's DEM noise swamps a step, as for a cluster pile")
+                             "instead of one finite-difference step each (8, 12, 16, 20 or 24; 0: the steps; "
+                             "default: 12 for the cluster, whose pile's DEM noise swamps a step, else 0)")
     parser.add_argument("--confirm", action="store_true", help="run the real DEM battery at the refit point")
     parser.add_argument("--confirm-replicates", type=int, default=1, metavar="N",
                         help="DEM seeds at the refit point, averaged (default 1): more where one run's noise is "

@@ -32,7 +32,7 @@ from typing import Callable, Sequence
 import numpy as np
 import pandas as pd
 
-from app.gap import paper_measured, parameters
+from app.gap import default_design_runs, paper_measured, parameters
 from app.gui.tables import format_cell, markdown_table
 from dem.effects import EFFECTS
 from dem.materials import DEFAULT_MATERIAL_CARD, PAIR_PARAMETERS, load_card_table, load_material_card
@@ -255,13 +255,14 @@ class GapSession:
 
     def __init__(self, lab=None, component: str = "seed", size: str = "small",
                  store: str | Path | None = "runs/diagnosis.sqlite", card_path: str | Path = DEFAULT_MATERIAL_CARD,
-                 alpha: float = 0.01, on_change: Callable[[], None] | None = None, design_runs: int = 0):
+                 alpha: float = 0.01, on_change: Callable[[], None] | None = None, design_runs: int | None = None):
         self._lab = lab
         self.injected = lab is not None
         self.component = lab.component if lab is not None else component
         self.size = size
         self.store = store
-        self.design_runs = design_runs  # 0: one finite-difference step a parameter (app.gap.GapLab)
+        # 0: one finite-difference step a parameter; None: the component's default (app.gap.GapLab)
+        self.design_runs = default_design_runs(self.component) if design_runs is None else design_runs
         self.card_path = card_path
         self.alpha = alpha
         self.on_change = on_change or (lambda: None)
