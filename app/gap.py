@@ -219,11 +219,16 @@ class GapLab:
         return theta, effects
 
     def confirm(self, result: Diagnosis, measured: pd.DataFrame, seed: int = 500, replicates: int = 1) -> dict:
-        """Real DEM batteries at the refit point, at seeds seed, seed + 1, ...: held-out RMS z of
-        their mean against the measurement. One run of a response whose DEM noise is as large as
-        the gap (a cluster pile: 2 deg between seeds) cannot refute the surrogate; `replicates`
-        runs divide that noise's variance by their number. The runs go side by side on the
-        lab's executor and into its run store, which a repeated check reads them from."""
+        """Real DEM batteries at the refit point, at seeds seed, seed + 1, ...: per measured row,
+        z of their mean against the measurement (held-out RMS z: how far the gap shrank, by DEM)
+        and against the surrogate's own prediction there (z_surrogate, on the same scale: the
+        measurement's sd and the DEM noise of the mean). The surrogate holds where no DEM row's
+        |z_surrogate| reaches 3 (the 0.3% two-sided level of one response); the measured-range
+        rows are the parameters themselves, the same in both, so they do not judge it. One run
+        of a response whose DEM noise is as large as the gap (a cluster pile: 2 deg between
+        seeds) cannot refute the surrogate; `replicates` runs divide that noise's variance by
+        their number. The runs go side by side on the lab's executor and into its run store,
+        which a repeated check reads them from."""
         if replicates < 1:
             raise ValueError(f"replicates = {replicates}: confirm needs at least one DEM run")
         theta, effects = self.refit_point(result)
@@ -231,7 +236,7 @@ class GapLab:
             lo, hi = PHYSICAL_LIMITS[name.split(".")[1]]
             theta[name] = min(max(value, lo), hi)
         seeds = [seed + k for k in range(replicates)]
-        (effect, strength), = effects.items() if effects else ((None, None),)
+        effect, strength = next(iter(effects.items()), (None, None))
         store = self._store()
         try:
             runs = evaluate([point(theta, s, effect, strength) for s in seeds], self.sim, store, self.stage,
@@ -242,26 +247,28 @@ class GapLab:
         y = {k: float(np.mean([run[k] for run in runs])) for k in runs[0]}
         m = self.with_ranges(read_measured(measured, self.component))
         sur = self.surrogate()
-        noise = dict(zip(sur.keys, sur.noise_sd))
+        noise = dict(zip(sur.keys, sur.noise_sd))  # the baseline's, as the diagnosis' shrink uses
+        predicted = dict(zip(sur.keys, sur.predict(np.array([theta[p.name] for p in sur.parameters]), effect, strength)))
         rows = []
         for r in m.itertuples():
             if r.test == "measured_range":
-                value = theta[r.response]
+                value, pred = theta[r.response], math.nan
                 sd = r.sd
             else:
-                value = y[r.key]
+                value, pred = y[r.key], predicted[r.key]
                 sd = math.sqrt(r.sd**2 + noise.get(r.key, 0.0) ** 2 / replicates)
             role = "calibration" if r.test in self.calibration_tests or r.key in self.calibration_tests else "held-out"
-            rows.append({"key": r.key, "role": role, "measured": r.value, "dem": value, "z": (r.value - value) / sd})
+            rows.append({"key": r.key, "role": role, "measured": r.value, "dem": value, "z": (r.value - value) / sd,
+                         "predicted": pred, "z_surrogate": (value - pred) / sd})
         df = pd.DataFrame(rows)
         held = df[df["role"] == "held-out"]
-        worst = float(df["z"].abs().max())
         # the surrogate is linear about its centre: far from it DEM may disagree, and then the
-        # diagnosis' answer does not stand (z of 3 is the 0.3% two-sided level of one response)
+        # diagnosis' answer does not stand
+        off = float(df["z_surrogate"].abs().max()) if df["z_surrogate"].notna().any() else 0.0
         return {"theta": theta, "effects": effects, "seed": seed, "seeds": seeds,
                 "runs": [{k: run[k] for k in run} for run in runs],
-                "held_out_rms_z": float(np.sqrt(np.mean(held["z"] ** 2))), "max_abs_z": worst,
-                "surrogate_holds": bool(worst < 3.0), "rows": df.to_dict(orient="records")}
+                "held_out_rms_z": float(np.sqrt(np.mean(held["z"] ** 2))), "max_abs_z": float(df["z"].abs().max()),
+                "surrogate_max_abs_z": off, "surrogate_holds": bool(off < 3.0), "rows": df.to_dict(orient="records")}
 
     def twin(self, effects: dict[str, float], seed: int, theta: dict | None = None):
         return twin_measurement(self.sim, effects, seed, theta)

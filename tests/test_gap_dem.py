@@ -109,6 +109,16 @@ def test_the_dem_check_averages_its_replicate_runs_and_stores_them(lab, monkeypa
     assert [run[key] - c["runs"][0][key] for run in c["runs"]] == pytest.approx([0.0, 1.0, 2.0])
     again = lab.confirm(result, pd.DataFrame(case.measured), replicates=3)
     assert runs == [500, 501, 502] and again["runs"] == c["runs"]  # read from the store, not rerun
+    # a run 1 s off everywhere is no longer what the surrogate predicts there: the check says so,
+    # judged on the DEM rows (the measured-range rows are the parameters, the same on both sides)
+    rows = pd.DataFrame(c["rows"])
+    dem_rows = rows[~rows["key"].str.startswith("measured_range.")]
+    assert rows.loc[rows["key"].str.startswith("measured_range."), "predicted"].isna().all()
+    assert c["surrogate_max_abs_z"] == pytest.approx(dem_rows["z_surrogate"].abs().max())
+    assert c["surrogate_max_abs_z"] > 3 and not c["surrogate_holds"]
+    monkeypatch.setattr(type(lab.sim), "run", real_run)
+    honest = dataclasses.replace(lab, store=tmp_path / "honest.sqlite").confirm(result, pd.DataFrame(case.measured))
+    assert honest["surrogate_holds"], pd.DataFrame(honest["rows"])  # the real battery: the surrogate holds
     with pytest.raises(ValueError, match="at least one DEM run"):
         lab.confirm(result, pd.DataFrame(case.measured), replicates=0)
 

@@ -109,7 +109,8 @@ def run(args) -> int:
     if args.confirm:
         c = out["confirmation"]
         print(f"DEM at the refit point ({len(c['seeds'])} run(s)): held-out RMS z {c['held_out_rms_z']:.3f}, "
-              f"largest |z| {c['max_abs_z']:.2f}"
+              f"largest |z| {c['max_abs_z']:.2f}; against the surrogate's prediction there, largest |z| "
+              f"{c['surrogate_max_abs_z']:.2f}"
               + ("" if c["surrogate_holds"] else " -- the linear surrogate does not hold there: the answer above "
                  "does not stand"))
     return 0
