@@ -13,9 +13,9 @@ of the battery is linear in the parameters and additive in one effect's strength
 J from one-sided finite differences with common random numbers (the same DEM seed as one of
 the centre's replicates), or, where one run's DEM noise is as large as what a step moves (a
 cluster pile), from a least-squares fit to a two-level Plackett-Burman design over the measured
-ranges (design_thetas; the fit's lack of fit becomes the discrepancy below), d_k through the DEM runs at the effect's strengths, each at every
-seed of the centre (exact at them, quadratic in between, with a leave-one-out sd of that
-interpolation). Each response has a DEM-noise sd from the replicates: the centre's for the
+ranges (design_thetas; the fit's lack of fit becomes the discrepancy below); d_k through the
+DEM runs at the effect's strengths, each at every seed of the centre (exact at them, quadratic
+in between, with a leave-one-out sd of that interpolation). Each response has a DEM-noise sd from the replicates: the centre's for the
 baseline, along the effect's curve its own (EffectCurve.dem_sd: the larger of the neighbouring
 nodes', never below the centre's), since an effect can change the noise itself: a cohesive
 column stands in one seed and falls in the next. Optional validation runs at parameter sets
@@ -419,7 +419,7 @@ def surrogate_points(parameters: Sequence[Parameter], candidates: Sequence[Candi
     by less), more step seeds average the noise out of the sensitivities, and a design
     (`design_runs` > 0: design_thetas, each run at its own seed, in place of the steps) averages
     it out of all of them at once: with N runs over the whole measured range, each sensitivity's
-    variance is sigma^2 / (N a^2) at half range a, against 2 sigma^2 / h^2 for one step h."""
+    variance is about sigma^2 / (N a^2) at half range a, against 2 sigma^2 / h^2 for one step h."""
     if not seeds:
         raise ValueError("give at least one seed for the centre")
     check_step_seeds(seeds, step_seeds)
