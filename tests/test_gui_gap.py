@@ -238,6 +238,15 @@ def test_the_tab_drives_the_session_without_a_browser(gui):
     tab.candidate_boxes["cohesion"].value = True
 
 
+def gap_tab(browser, url: str, height: int):
+    """A page of the lab at `url` with the Gap tab open."""
+    page = browser.new_page(viewport={"width": 900, "height": height})
+    page.set_default_timeout(60_000)
+    page.goto(url)
+    page.get_by_role("tab", name="Gap").click()
+    return page
+
+
 @pytest.mark.browser
 @pytest.mark.skipif(not chromium_available(), reason=f"{CHROMIUM} not installed (apt-get install chromium)")
 def test_diagnose_in_the_browser_shows_the_verdict_and_ranking(gui):
@@ -248,10 +257,7 @@ def test_diagnose_in_the_browser_shows_the_verdict_and_ranking(gui):
     with sync_playwright() as p:
         browser = p.chromium.launch(executable_path=CHROMIUM, args=FLAGS)
         try:
-            page = browser.new_page(viewport={"width": 900, "height": 700})
-            page.set_default_timeout(60_000)
-            page.goto(gui.url)
-            page.get_by_role("tab", name="Gap").click()
+            page = gap_tab(browser, gui.url, height=700)
             page.get_by_text("digital twin: cohesion").wait_for()
             page.get_by_role("button", name="Diagnose").click()
             page.locator("h3").filter(has_text="Explained by cohesion").wait_for(timeout=60_000)
@@ -299,10 +305,7 @@ def test_the_sensitivities_dropdown_in_the_browser_reaches_the_session():
         with sync_playwright() as p:
             browser = p.chromium.launch(executable_path=CHROMIUM, args=FLAGS)
             try:
-                page = browser.new_page(viewport={"width": 900, "height": 900})
-                page.set_default_timeout(60_000)
-                page.goto(gui.url)
-                page.get_by_role("tab", name="Gap").click()
+                page = gap_tab(browser, gui.url, height=900)
                 page.get_by_text("Battery", exact=True).click()
                 page.get_by_role("combobox", name="Sensitivities").click()
                 page.get_by_role("option", name="design, 12 runs").click()

@@ -5,7 +5,7 @@
 # (`cdt` against `relative`), 1 rank / thread and 2. Run from the repository root:
 #   bash results/speed-zen3-2026-12-21/table.sh /tmp/liggghts-run
 set -e
-REPO=$(pwd); W=${1:-/tmp/liggghts-run}; OUT=$REPO/results/speed-zen3-2026-12-21
+REPO=$(pwd); W=${1:-/tmp/liggghts-run}; OUT=${OUT:-$REPO/results/speed-zen3-2026-12-21}  # where the outputs go
 R=$REPO/.venv/bin/reposelab; fmt=$REPO/results/speed-zen2-2026-12-18/fmt.py
 $R bench pile --n 2000 --steps 200 --threads 1 --json > /dev/null   # compile, if the cache is cold
 for rep in 1 2; do
