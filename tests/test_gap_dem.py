@@ -127,8 +127,10 @@ def test_a_design_fits_the_single_particle_tests_secants_over_the_measured_range
     # a Plackett-Burman design over the measured ranges (design_runs) in place of the steps; its
     # slopes are the secants of each test's own theory between the ends of its parameter's range:
     # collision restitution = e (1, within the engine's 2% restitution tolerance), rebound height
-    # ratio = e^2 (e_lo + e_hi), onset angles atan(mu) in degrees (the incline tilts in steps of
-    # 0.05 deg, 2% of the rolling angle's span and under 1% of the sliding angle's)
+    # ratio = e^2 (e_lo + e_hi), onset angles atan(mu) in degrees (an onset reading lags the
+    # threshold by about as much at both ends of a range, and a secant cancels a common lag: 2% of
+    # the rolling angle's 2.3-deg span over mu_r 0.01-0.05 is 0.05 deg, 1% of the sliding angle's
+    # 12.4-deg span over mu_s 0.40-0.68 is 0.12 deg)
     import math
 
     design = GapLab(tests=TESTS, calibration_tests=CALIBRATION, effects=(), store=lab.store, seeds=(0,),
