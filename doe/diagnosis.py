@@ -469,14 +469,14 @@ def build_surrogate(keys: Sequence[str], parameters: Sequence[Parameter], candid
     check_design(parameters, design_runs, step_seeds)
     y0 = centre.mean(axis=0)
     noise = centre.std(axis=0, ddof=1) if n_seeds > 1 else np.zeros(len(keys))
-    J_se = lack_of_fit = None
+    J_se = discrepancy = None  # a design gives both; the steps neither
     if design_runs:
         thetas = design_thetas(parameters, design_runs)
         runs = np.array([vec(next(it)) for _ in thetas])
         X = np.vstack([np.zeros((n_seeds, len(parameters))),  # the centre: theta - theta0 = 0
                        np.array([[t[p.name] - p.nominal for p in parameters] for t in thetas])])
         y0, J, J_se, resid_var = _design_fit(keys, X, np.vstack([centre, runs]))
-        lack_of_fit = np.maximum(resid_var - noise**2, 0.0)
+        discrepancy = np.sqrt(np.maximum(resid_var - noise**2, 0.0))  # the plane's lack of fit
     elif parameters:
         J = np.column_stack([np.mean([vec(next(it)) - centre[k] for k in range(step_seeds)], axis=0) / p.step
                              for p in parameters])
@@ -503,9 +503,8 @@ def build_surrogate(keys: Sequence[str], parameters: Sequence[Parameter], candid
                                       np.vstack([np.zeros(len(keys)), d[order]]),
                                       None if sd is None else np.vstack([noise, sd[order]]))
     lim = None if bounds is None else np.array([bounds.get(k, (-np.inf, np.inf)) for k in keys], dtype=float)
-    sur = Surrogate(keys, list(parameters), y0, J, noise, effects, {c.name: c for c in candidates}, lim, J_se=J_se)
-    if lack_of_fit is not None:
-        sur.discrepancy_sd = np.sqrt(lack_of_fit)
+    sur = Surrogate(keys, list(parameters), y0, J, noise, effects, {c.name: c for c in candidates}, lim,
+                    discrepancy_sd=discrepancy, J_se=J_se)
     thetas = validation_thetas(parameters, validation)
     if thetas:
         with warnings.catch_warnings():

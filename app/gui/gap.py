@@ -305,8 +305,8 @@ class GapSession:
         if self.injected:
             return getattr(self._lab, "label", f"injected {type(self._lab).__name__}")
         how = f"a {self.design_runs}-run design" if self.design_runs else "one step a parameter"
-        return (f"DEM test battery ({self.size}, sensitivities from {how}); runs stored in `{self.store}`"
-                if self.store else f"DEM test battery ({self.size}, sensitivities from {how}), runs not stored")
+        battery = f"DEM test battery ({self.size}, sensitivities from {how})"
+        return f"{battery}; runs stored in `{self.store}`" if self.store else f"{battery}, runs not stored"
 
     def set_battery(self, size: str, store: str | None, design_runs: int | None = None) -> None:
         """Another battery size, run store or way of measuring the sensitivities (design_runs:
