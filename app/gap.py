@@ -222,7 +222,9 @@ class GapLab:
         """Real DEM batteries at the refit point, at seeds seed, seed + 1, ...: per measured row,
         z of their mean against the measurement (held-out RMS z: how far the gap shrank, by DEM)
         and against the surrogate's own prediction there (z_surrogate, on the same scale: the
-        measurement's sd and the DEM noise of the mean). The surrogate holds where no DEM row's
+        measurement's sd and the DEM noise of the mean, with the prediction's own sd there,
+        surrogate_sd: a design's fit error at that point and the plane's lack of fit, the
+        uncertainty the diagnosis gave it). The surrogate holds where no DEM row's
         |z_surrogate| reaches 3 (the 0.3% two-sided level of one response); the measured-range
         rows are the parameters themselves, the same in both, so they do not judge it. One run
         of a response whose DEM noise is as large as the gap (a cluster pile: 2 deg between
@@ -248,18 +250,21 @@ class GapLab:
         m = self.with_ranges(read_measured(measured, self.component))
         sur = self.surrogate()
         noise = dict(zip(sur.keys, sur.noise_sd))  # the baseline's, as the diagnosis' shrink uses
-        predicted = dict(zip(sur.keys, sur.predict(np.array([theta[p.name] for p in sur.parameters]), effect, strength)))
+        x = np.array([theta[p.name] for p in sur.parameters])
+        predicted = dict(zip(sur.keys, sur.predict(x, effect, strength)))
+        own_sd = dict(zip(sur.keys, np.sqrt(np.diag(sur.fit_cov(x)) + sur.discrepancy_sd**2)))
         rows = []
         for r in m.itertuples():
             if r.test == "measured_range":
-                value, pred = theta[r.response], math.nan
+                value, pred, pred_sd = theta[r.response], math.nan, math.nan
                 sd = r.sd
             else:
-                value, pred = y[r.key], predicted[r.key]
+                value, pred, pred_sd = y[r.key], predicted[r.key], own_sd[r.key]
                 sd = math.sqrt(r.sd**2 + noise.get(r.key, 0.0) ** 2 / replicates)
             role = "calibration" if r.test in self.calibration_tests or r.key in self.calibration_tests else "held-out"
             rows.append({"key": r.key, "role": role, "measured": r.value, "dem": value, "z": (r.value - value) / sd,
-                         "predicted": pred, "z_surrogate": (value - pred) / sd})
+                         "predicted": pred, "surrogate_sd": pred_sd,
+                         "z_surrogate": (value - pred) / math.sqrt(sd**2 + np.nan_to_num(pred_sd) ** 2)})
         df = pd.DataFrame(rows)
         held = df[df["role"] == "held-out"]
         # the surrogate is linear about its centre: far from it DEM may disagree, and then the

@@ -13,7 +13,9 @@ of the battery is linear in the parameters and additive in one effect's strength
 J from one-sided finite differences with common random numbers (the same DEM seed as one of
 the centre's replicates), or, where one run's DEM noise is as large as what a step moves (a
 cluster pile), from a least-squares fit to a two-level Plackett-Burman design over the measured
-ranges (design_thetas; the fit's lack of fit becomes the discrepancy below); d_k through the
+ranges (design_thetas; the fit's lack of fit becomes the discrepancy below, and the error of
+its fitted centre and slopes, which grows away from the centre, joins every row's variance at
+the point where it is read: Surrogate.fit_cov); d_k through the
 DEM runs at the effect's strengths, each at every seed of the centre (exact at them, quadratic
 in between, with a leave-one-out sd of that interpolation). Each response has a DEM-noise sd from the replicates: the centre's for the
 baseline, along the effect's curve its own (EffectCurve.dem_sd: the larger of the neighbouring
@@ -27,10 +29,12 @@ The measured ranges of the contact parameters (Tables 2-5) are data too: a pseud
 
 1. Calibrate: weighted least squares of the baseline parameters on the calibration tests only,
    with a weak prior (sd = the measured range's full width, or 10 steps) that keeps unidentified
-   directions at the centre. The acceptable set is the Gaussian posterior (theta_hat, cov).
+   directions at the centre; with a design's fit error the rows are re-weighed at the point the
+   calibration reaches. The acceptable set is the Gaussian posterior (theta_hat, cov).
 2. Where: predict every held-out response over that set (variance J cov J' + measurement +
    surrogate noise), standardized residuals z; the gate is a chi-square test of the held-out
-   residuals with their full covariance and of the calibration misfit (alpha split between them),
+   residuals with their full covariance (a design's fit error is shared between responses)
+   and of the calibration misfit (alpha split between them),
    so "no detectable gap" is an answer.
 3. Which: per candidate, the share of the held-out residual along the part of its signature that
    re-tuning the baseline cannot produce (signature with the column space of J projected out);
@@ -240,6 +244,11 @@ class Surrogate:
     # (n_keys, n_params) the sensitivities' standard errors where a design fit them (build_surrogate
     # with design_runs), else None: finite-difference steps give no error of their own
     J_se: np.ndarray | None = None
+    # where a design fitted the linear part (_design_fit): per response the map from the design's
+    # runs to [centre, slopes] (n_keys, 1 + n_params, n_runs), and the runs' residual covariance
+    # between responses (n_keys, n_keys); together they give fit_cov. None from steps
+    design_map: np.ndarray | None = None
+    design_cov: np.ndarray | None = None
 
     def __post_init__(self):
         if self.discrepancy_sd is None:
@@ -260,10 +269,16 @@ class Surrogate:
         pad = lambda a: None if a is None else np.hstack([a, np.zeros((len(a), len(ranged)))])  # noqa: E731
         effects = {n: EffectCurve(c.off, c.strengths, pad(c.delta), pad(c.noise_sd)) for n, c in self.effects.items()}
         bounds = None if self.bounds is None else np.vstack([self.bounds, np.tile([-np.inf, np.inf], (len(ranged), 1))])
+        n = len(ranged)
+        design_map = design_cov = None
+        if self.design_map is not None:  # a parameter is its own range row: no fit error
+            design_map = np.concatenate([self.design_map, np.zeros((n,) + self.design_map.shape[1:])])
+            design_cov = np.pad(self.design_cov, ((0, n), (0, n)))
         return Surrogate(keys, self.parameters, np.r_[self.y0, self.theta0[ranged]], np.vstack([self.J, rows]),
-                         np.r_[self.noise_sd, np.zeros(len(ranged))], effects, dict(self.candidates), bounds,
-                         np.r_[self.discrepancy_sd, np.zeros(len(ranged))],
-                         None if self.J_se is None else np.vstack([self.J_se, np.zeros_like(rows)]))
+                         np.r_[self.noise_sd, np.zeros(n)], effects, dict(self.candidates), bounds,
+                         np.r_[self.discrepancy_sd, np.zeros(n)],
+                         None if self.J_se is None else np.vstack([self.J_se, np.zeros_like(rows)]),
+                         design_map, design_cov)
 
     def predict(self, theta: np.ndarray, effect: str | None = None, strength: float | None = None) -> np.ndarray:
         y = self.y0 + self.J @ (np.asarray(theta, dtype=float) - self.theta0)
@@ -272,6 +287,20 @@ class Surrogate:
         # a response at a rig's limit stays there (an incline that reached its 90 deg stop), where
         # the linear and quadratic terms would carry it past
         return y if self.bounds is None else np.clip(y, self.bounds[:, 0], self.bounds[:, 1])
+
+    def fit_cov(self, theta: np.ndarray | None = None) -> np.ndarray:
+        """(n_keys, n_keys) covariance of the linear part's prediction at `theta` (default: the
+        centre) from the error of its fitted coefficients: a design's centre and slopes are
+        estimates, and their error grows with the distance from the centre, as
+        [1, dtheta] Cov [1, dtheta]'. Each prediction is a weighted sum of the design's runs
+        (weights w_i(theta) = map_i' [1, dtheta]), so two responses' errors covary as
+        cov_ik sum_r w_ir w_kr. Zero from finite-difference steps, which give no error of their own."""
+        n = len(self.keys)
+        if self.design_map is None:
+            return np.zeros((n, n))
+        d = np.zeros(len(self.parameters)) if theta is None else np.asarray(theta, dtype=float) - self.theta0
+        w = np.einsum("kpr,p->kr", self.design_map, np.r_[1.0, d])
+        return self.design_cov * (w @ w.T)
 
     def dem_sd(self, effect: str | None = None, strength: float | None = None) -> np.ndarray:
         """Per response, the DEM replicate sd of the model with `effect` at `strength` (the
@@ -469,13 +498,13 @@ def build_surrogate(keys: Sequence[str], parameters: Sequence[Parameter], candid
     check_design(parameters, design_runs, step_seeds)
     y0 = centre.mean(axis=0)
     noise = centre.std(axis=0, ddof=1) if n_seeds > 1 else np.zeros(len(keys))
-    J_se = discrepancy = None  # a design gives both; the steps neither
+    J_se = discrepancy = design_map = design_cov = None  # a design gives them; the steps none
     if design_runs:
         thetas = design_thetas(parameters, design_runs)
         runs = np.array([vec(next(it)) for _ in thetas])
         X = np.vstack([np.zeros((n_seeds, len(parameters))),  # the centre: theta - theta0 = 0
                        np.array([[t[p.name] - p.nominal for p in parameters] for t in thetas])])
-        y0, J, J_se, resid_var = _design_fit(keys, X, np.vstack([centre, runs]))
+        y0, J, J_se, resid_var, design_map, design_cov = _design_fit(keys, X, np.vstack([centre, runs]))
         discrepancy = np.sqrt(np.maximum(resid_var - noise**2, 0.0))  # the plane's lack of fit
     elif parameters:
         J = np.column_stack([np.mean([vec(next(it)) - centre[k] for k in range(step_seeds)], axis=0) / p.step
@@ -504,7 +533,7 @@ def build_surrogate(keys: Sequence[str], parameters: Sequence[Parameter], candid
                                       None if sd is None else np.vstack([noise, sd[order]]))
     lim = None if bounds is None else np.array([bounds.get(k, (-np.inf, np.inf)) for k in keys], dtype=float)
     sur = Surrogate(keys, list(parameters), y0, J, noise, effects, {c.name: c for c in candidates}, lim,
-                    discrepancy_sd=discrepancy, J_se=J_se)
+                    discrepancy_sd=discrepancy, J_se=J_se, design_map=design_map, design_cov=design_cov)
     thetas = validation_thetas(parameters, validation)
     if thetas:
         with warnings.catch_warnings():
@@ -521,10 +550,19 @@ def _design_fit(keys: Sequence[str], X: np.ndarray, Y: np.ndarray):
     """Per response, ordinary least squares of Y (runs, keys) on [1, X] (X: the runs' parameters
     less the centre), over the runs that read it (finite): the intercept (the centre's value),
     the slopes (J), their standard errors and the residual variance, which holds the DEM noise
-    and whatever a plane cannot follow over the design's region (curvature, interactions)."""
+    and whatever a plane cannot follow over the design's region (curvature, interactions).
+
+    Also what the coefficients' errors need (Surrogate.fit_cov): per response the linear map
+    from the runs to [intercept, slopes] (n_keys, 1 + n_params, n_runs; zero at a run that did
+    not read it), and the residuals' covariance between responses. The runs are shared, so a run
+    whose pile came out high errs in every response it moves: each pair's covariance is its
+    residuals' mean product over the runs that read both, on their degrees of freedom, and the
+    matrix is clipped to the nearest positive semidefinite one (pairs read on different runs
+    need not give one)."""
     n_keys, n_par = Y.shape[1], X.shape[1]
     A = np.hstack([np.ones((len(X), 1)), X])
     y0, J, J_se, resid_var = np.zeros(n_keys), np.zeros((n_keys, n_par)), np.zeros((n_keys, n_par)), np.zeros(n_keys)
+    maps, R = np.zeros((n_keys, n_par + 1, len(X))), np.full(Y.shape, np.nan)
     for i in range(n_keys):
         ok = np.isfinite(Y[:, i])
         dof = int(ok.sum()) - (n_par + 1)
@@ -532,12 +570,19 @@ def _design_fit(keys: Sequence[str], X: np.ndarray, Y: np.ndarray):
             raise ValueError(f"the design's runs read {keys[i]} in {int(ok.sum())} of {len(Y)}: too few to fit "
                              f"{n_par} sensitivities and a centre with an error left over; check that rig, or "
                              "use more design runs")
-        coef, *_ = np.linalg.lstsq(A[ok], Y[ok, i], rcond=None)
-        r = Y[ok, i] - A[ok] @ coef
-        resid_var[i] = float(r @ r) / dof
+        maps[i][:, ok] = np.linalg.pinv(A[ok])
+        coef = maps[i] @ np.where(ok, Y[:, i], 0.0)
+        R[ok, i] = Y[ok, i] - A[ok] @ coef
+        resid_var[i] = float(np.nansum(R[:, i] ** 2)) / dof
         cov = np.linalg.inv(A[ok].T @ A[ok]) * resid_var[i]
         y0[i], J[i], J_se[i] = coef[0], coef[1:], np.sqrt(np.diag(cov)[1:])
-    return y0, J, J_se, resid_var
+    both = np.isfinite(R).astype(float)
+    dof_pair = np.maximum(both.T @ both - (n_par + 1), 1.0)
+    cross = np.nan_to_num(R).T @ np.nan_to_num(R) / dof_pair
+    cross[np.diag_indices(n_keys)] = resid_var
+    w, v = np.linalg.eigh(cross)
+    resid_cov = (v * np.maximum(w, 0.0)) @ v.T
+    return y0, J, J_se, resid_var, maps, resid_cov
 
 
 # --------------------------------------------------------------------------------------------
@@ -594,6 +639,12 @@ class Fit:
     dof: float             # n rows - effective number of parameters
     effect: str | None = None
     strength: float | None = None
+    var: np.ndarray | None = None  # every measured row's variance at this fit's point (Problem.variance)
+
+
+# how many times Problem.fit re-weighs where the variance depends on the point (a design's fit
+# error): the weights move by the squared distance the fit moved, so a few passes settle them
+FIT_PASSES = 4
 
 
 class Problem:
@@ -624,11 +675,19 @@ class Problem:
         self.held_families = sorted(set(self.family[~self.is_cal]))
         self.prior_sd = np.array([p.prior_sd for p in sur.parameters])
 
-    def variance(self, effect: str | None = None, strength: float | None = None) -> np.ndarray:
+    def variance(self, effect: str | None = None, strength: float | None = None,
+                 theta: np.ndarray | None = None) -> np.ndarray:
         """Per measured row, the measurement's variance plus the model's own (Surrogate.model_var):
-        its DEM replicate variance with the effect at that strength (the centre's without one)
-        and the linear part's discrepancy."""
-        return self.measured_var + self.sur.model_var(effect, strength)[self.rows]
+        its DEM replicate variance with the effect at that strength (the centre's without one),
+        the linear part's discrepancy, and the error of its fitted coefficients at `theta`
+        (Surrogate.fit_cov; default the centre; zero from steps)."""
+        fit_var = np.diag(self.sur.fit_cov(theta))[self.rows]
+        return self.measured_var + self.sur.model_var(effect, strength)[self.rows] + fit_var
+
+    def prediction_cov(self, theta: np.ndarray | None = None) -> np.ndarray:
+        """(n_rows, n_rows) the surrogate's fit error at `theta` between the measured rows: the
+        off-diagonal part the diagonal `variance` leaves out."""
+        return self.sur.fit_cov(theta)[np.ix_(self.rows, self.rows)]
 
     # the model at the measured rows
     def _design(self, effect, strength):
@@ -639,16 +698,27 @@ class Problem:
         return J, offset
 
     def fit(self, mask: np.ndarray, effect: str | None = None, strength: float | None = None) -> Fit:
-        """theta by weighted least squares on the rows in `mask`, with the weak prior."""
+        """theta by weighted least squares on the rows in `mask`, with the weak prior. Where the
+        surrogate's fit error grows away from its centre (a design), the weights are each row's
+        variance at the previous pass's point, from the centre on (FIT_PASSES passes at most)."""
         J, offset = self._design(effect, strength)
-        w = 1.0 / np.sqrt(self.variance(effect, strength)[mask])
-        A = np.vstack([J[mask] * w[:, None], np.diag(1.0 / self.prior_sd)])
-        b = np.r_[(self.y[mask] - offset[mask]) * w, np.zeros(len(self.prior_sd))]
-        cov = np.linalg.pinv(A.T @ A)
-        dtheta = cov @ A.T @ b
+        theta = self.sur.theta0
+        for _ in range(FIT_PASSES if self.sur.design_map is not None else 1):
+            var = self.variance(effect, strength, theta)
+            w = 1.0 / np.sqrt(var[mask])
+            A = np.vstack([J[mask] * w[:, None], np.diag(1.0 / self.prior_sd)])
+            b = np.r_[(self.y[mask] - offset[mask]) * w, np.zeros(len(self.prior_sd))]
+            cov = np.linalg.pinv(A.T @ A)
+            dtheta = cov @ A.T @ b
+            moved = np.max(np.abs(self.sur.theta0 + dtheta - theta) / self.prior_sd, initial=0.0)
+            theta = self.sur.theta0 + dtheta
+            if moved < 1e-6:
+                break
         r = (self.y[mask] - offset[mask] - J[mask] @ dtheta) * w
         hat = np.trace((J[mask] * w[:, None]) @ cov @ (J[mask] * w[:, None]).T)
-        return Fit(self.sur.theta0 + dtheta, cov, float(r @ r), float(mask.sum() - hat), effect, strength)
+        # the rows' variance where the fit ended: the gate and the predictions are read there
+        return Fit(theta, cov, float(r @ r), float(mask.sum() - hat), effect, strength,
+                   self.variance(effect, strength, theta))
 
     def fit_effect(self, mask: np.ndarray, effect: str) -> tuple[Fit, np.ndarray, np.ndarray]:
         """Profile the effect's strength on its grid: the best fit and the profile (grid,
@@ -664,21 +734,21 @@ class Problem:
         the effect and its strength (a standing-or-falling column is noisier than a heap), so
         without that term a strength where the model is noisy would win by its noise alone."""
         d = (fit.theta - self.sur.theta0) / self.prior_sd
-        return float(fit.chi2 + d @ d + np.sum(np.log(self.variance(fit.effect, fit.strength)[mask])))
+        return float(fit.chi2 + d @ d + np.sum(np.log(fit.var[mask])))
 
     def chi2(self, fit: Fit, mask: np.ndarray, extra_var: np.ndarray | float = 0.0) -> float:
         """Chi-square of the rows in `mask` at a fit's point, with `extra_var` added to each
         row's variance (0: the fit's own chi2)."""
         J, offset = self._design(fit.effect, fit.strength)
         r = self.y[mask] - offset[mask] - J[mask] @ (fit.theta - self.sur.theta0)
-        return float(np.sum(r**2 / (self.variance(fit.effect, fit.strength)[mask] + extra_var)))
+        return float(np.sum(r**2 / (fit.var[mask] + extra_var)))
 
     def predict(self, fit: Fit, mask: np.ndarray, baseline_noise: bool = False) -> tuple[np.ndarray, np.ndarray]:
         """Mean and variance (parameter + measurement + DEM noise) at the rows in `mask`; the DEM
         noise is the fit's effect's at its strength, or the baseline's with `baseline_noise`."""
         J, offset = self._design(fit.effect, fit.strength)
         mean = offset[mask] + J[mask] @ (fit.theta - self.sur.theta0)
-        noise = self.var if baseline_noise else self.variance(fit.effect, fit.strength)
+        noise = self.variance(theta=fit.theta) if baseline_noise else fit.var
         var = np.einsum("ij,jk,ik->i", J[mask], fit.cov, J[mask]) + noise[mask]
         return mean, var
 
@@ -723,10 +793,21 @@ class Diagnosis:
 
 def held_out_covariance(prob: Problem, fit_cal: Fit) -> np.ndarray:
     """The gate's covariance of the held-out residuals: the calibration's parameter uncertainty
-    carried through J, plus each row's own variance."""
-    held = ~prob.is_cal
-    J = prob.sur.J[prob.rows][held]
-    return J @ fit_cal.cov @ J.T + np.diag(prob.var[held])
+    carried through J and each row's own variance at the calibrated point. A design's fit error
+    is shared between responses (every response is fitted to the same runs), which the
+    calibration's diagonal weights leave out; with its off-diagonal part C between the rows,
+    dtheta = G e_cal (G the calibration's gain) and r_held = e_held - J_held dtheta, it adds
+    C_hh + J_h G C_cc G' J_h' - J_h G C_ch - C_hc G' J_h' (linear propagation at the calibrated point)."""
+    cal, held = prob.is_cal, ~prob.is_cal
+    J = prob.sur.J[prob.rows]
+    V = J[held] @ fit_cal.cov @ J[held].T + np.diag(fit_cal.var[held])
+    if prob.sur.design_map is None:
+        return V
+    C = prob.prediction_cov(fit_cal.theta)
+    C = C - np.diag(np.diag(C))  # the diagonal is in fit_cal.var already
+    K = J[held] @ fit_cal.cov @ (J[cal] / fit_cal.var[cal][:, None]).T  # J_h G
+    C_hc = C[np.ix_(held, cal)]
+    return V + C[np.ix_(held, held)] + K @ C[np.ix_(cal, cal)] @ K.T - K @ C_hc.T - C_hc @ K.T
 
 
 def gate_p_values(chi_held, n_held: int, chi_cal, dof_cal: float):

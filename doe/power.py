@@ -46,7 +46,7 @@ class _GateMaps:
         cal, held = prob.is_cal, ~prob.is_cal
         fit = prob.fit(cal)
         J = prob.sur.J[prob.rows]
-        self.w_cal = 1.0 / np.sqrt(prob.var[cal])
+        self.w_cal = 1.0 / np.sqrt(fit.var[cal])  # the fit's own weights (a design's: at its point)
         self.G = fit.cov @ (J[cal] * (self.w_cal**2)[:, None]).T   # dtheta = G y_cal
         self.J_cal, self.J_held = J[cal], J[held]
         self.dof_cal = fit.dof

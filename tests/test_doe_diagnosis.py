@@ -516,6 +516,7 @@ def test_a_design_recovers_a_plane_exactly_and_reads_what_a_plane_misses():
     assert sur.J[1] == pytest.approx([2.0, 0.0, 0.0], abs=1e-9)
     assert sur.y0[0] == pytest.approx(8 + 20 * 0.55 + 150 * 0.03 - 30 * 0.45, rel=1e-12)  # the centre itself
     assert sur.discrepancy_sd[:2] == pytest.approx([0.0, 0.0], abs=1e-9) and sur.J_se[:2].max() < 1e-9
+    assert np.abs(sur.fit_cov(np.array([0.9, 0.2, 0.3]))[:2, :2]).max() < 1e-12  # nothing to err: no fit error
     # an interaction of mu_s and e: no plane follows it over the box, and the lack of fit says so
     assert sur.discrepancy_sd[2] > 1.0 and sur.J_se[2].min() > 0.0
     assert {"se d/d mu_r"} <= set(sur.to_frame().columns)
@@ -568,3 +569,56 @@ def test_a_design_refuses_what_it_cannot_fit_and_fits_around_a_missed_reading():
         r["incline.slide"] = float("nan")  # 4 of 15 read: 4 coefficients leave no error
     with pytest.raises(ValueError, match="read incline.slide in 4 of 15"):
         build_surrogate(keys, PARAMS, [], results, seeds=(0, 1, 2), design_runs=12)
+
+
+def test_the_gate_counts_a_designs_fit_error_where_the_calibration_reads_it():
+    # A plane read by a 12-run design with 8 centre replicates, 0.5 sd of DEM noise a response,
+    # and a material 4 steps of mu_r beyond the design's box: there the fitted centre and slopes
+    # err by about as much as the noise itself (the leverage of an extrapolation). The calibration
+    # reads the angle and the slide; the gate holds out a response whose design runs share the
+    # angle's noise (the same pile, correlation 0.8: its fit error partly cancels the error the
+    # angle puts into theta) and one with noise of its own. Over 2,000 draws of design and
+    # measurement the gate's covariance must be the held-out residuals' own. The truth is a
+    # plane, so the discrepancy is set to its true 0 (its floor at 0 biases it up, a separate and
+    # conservative matter). Tolerance 12%: three standard errors of a 2,000-draw variance (9.5%)
+    # and the plug-in estimates' own bias, +2 to +4% at 8,000 draws.
+    from doe.diagnosis import Problem, held_out_covariance
+
+    params = [Parameter("mu_s", 0.55, 0.05), Parameter("mu_r", 0.03, 0.02)]
+    keys = ["aor.angle", "incline.slide", "aor.slow", "discharge.rate"]
+    seeds, sd, rho, lab_sd = tuple(range(8)), 0.5, 0.8, 0.5
+    true = {"mu_s": 0.60, "mu_r": 0.11}
+
+    def mean(t):
+        return np.array([8 + 20 * t["mu_s"] + 150 * t["mu_r"], 30 * t["mu_s"],
+                         14 + 25 * t["mu_s"] + 200 * t["mu_r"], 30 - 10 * t["mu_s"] - 60 * t["mu_r"]])
+
+    def run(t, rng):
+        n = rng.normal(0, 1, 4)
+        return dict(zip(keys, mean(t) + sd * np.array([n[0], n[1], rho * n[0] + np.sqrt(1 - rho**2) * n[2], n[3]])))
+
+    pts = surrogate_points(params, [], seeds=seeds, design_runs=12)
+    r, V, r0, V0 = [], [], [], []
+    for draw in range(2000):
+        rng = np.random.default_rng(draw)
+        sur = build_surrogate(keys, params, [], [run(p["theta"], rng) for p in pts], seeds=seeds, design_runs=12)
+        sur = dataclasses.replace(sur, discrepancy_sd=np.zeros(len(keys)))
+        lab = mean(true) + rng.normal(0, sd, 4) + rng.normal(0, lab_sd, 4)  # separate lab piles
+        m = read_measured(pd.DataFrame([{"test": k.split(".")[0], "component": "seed", "response": k.split(".")[1],
+                                         "value": v, "sd": lab_sd} for k, v in zip(keys, lab)]))
+        for s, res, cov in ((sur, r, V), (dataclasses.replace(sur, design_map=None, design_cov=None), r0, V0)):
+            prob = Problem(s, m, ["aor.angle", "incline"])
+            fit = prob.fit(prob.is_cal)
+            held = ~prob.is_cal
+            res.append(prob.y[held] - s.predict(fit.theta)[prob.rows][held])
+            cov.append(held_out_covariance(prob, fit))
+    emp = np.cov(np.array(r).T)
+    assert np.diag(np.mean(V, axis=0)) == pytest.approx(np.diag(emp), rel=0.12)
+    chi = [x @ np.linalg.solve(c, x) for x, c in zip(r, V)]
+    # 2 held-out dof: three standard errors of a 2,000-draw mean of chi2(2), and the plug-in's
+    # bias (the mean was 2.05 at 8,000 draws)
+    assert np.mean(chi) == pytest.approx(2.0, abs=3 * np.sqrt(2 * 2 / 2000) + 0.05)
+    # without the fit error (steps' bookkeeping on a design's surrogate) the gate is overconfident:
+    # the independent response's variance is 41% short, and the statistic's mean 3.0, not 2
+    assert np.diag(np.mean(V0, axis=0))[1] < 0.75 * emp[1, 1]
+    assert np.mean([x @ np.linalg.solve(c, x) for x, c in zip(r0, V0)]) > 2.6
