@@ -164,7 +164,7 @@ class GapLab:
                     store.close()
             self._surrogate = build_surrogate(self.sim.keys(), params, cands, results, self.seeds, step_seeds=self.step_seeds,
                                               bounds=self.sim.bounds(), validation=self.validation,
-                                              design_runs=self.design_runs)
+                                              design_runs=self.design_runs, piles=self.sim.piles())
         return self._surrogate
 
     def with_ranges(self, measured: pd.DataFrame) -> pd.DataFrame:

@@ -249,10 +249,15 @@ class Surrogate:
     # between responses (n_keys, n_keys); together they give fit_cov. None from steps
     design_map: np.ndarray | None = None
     design_cov: np.ndarray | None = None
+    # per response, the simulation it is read from (readings of one pile share its noise:
+    # Problem.same_pile_cov); None: each test one pile
+    piles: list[str] | None = None
 
     def __post_init__(self):
         if self.discrepancy_sd is None:
             self.discrepancy_sd = np.zeros(len(self.keys))
+        if self.piles is None:
+            self.piles = [k.split(".", 1)[0] for k in self.keys]
 
     @property
     def theta0(self) -> np.ndarray:
@@ -278,7 +283,7 @@ class Surrogate:
                          np.r_[self.noise_sd, np.zeros(n)], effects, dict(self.candidates), bounds,
                          np.r_[self.discrepancy_sd, np.zeros(n)],
                          None if self.J_se is None else np.vstack([self.J_se, np.zeros_like(rows)]),
-                         design_map, design_cov)
+                         design_map, design_cov, self.piles + keys[len(self.keys):])
 
     def predict(self, theta: np.ndarray, effect: str | None = None, strength: float | None = None) -> np.ndarray:
         y = self.y0 + self.J @ (np.asarray(theta, dtype=float) - self.theta0)
@@ -470,10 +475,11 @@ def surrogate_points(parameters: Sequence[Parameter], candidates: Sequence[Candi
 def build_surrogate(keys: Sequence[str], parameters: Sequence[Parameter], candidates: Sequence[Candidate],
                     results: Sequence[Mapping[str, float]], seeds: Sequence[int] = (0, 1),
                     bounds: Mapping[str, tuple[float, float]] | None = None, validation: int = 0,
-                    step_seeds: int = 1, design_runs: int = 0) -> Surrogate:
+                    step_seeds: int = 1, design_runs: int = 0, piles: Mapping[str, str] | None = None) -> Surrogate:
     """The surrogate from the responses of `surrogate_points(parameters, candidates, seeds,
     validation, step_seeds, design_runs)`; `bounds` (by key) are the readable ranges its
-    predictions are clipped to. A sensitivity is the mean over its step seeds of the step's run
+    predictions are clipped to, `piles` (by key) the simulation each is read from (default:
+    its test). A sensitivity is the mean over its step seeds of the step's run
     minus the centre at the same seed (common random numbers), over the step; with a design,
     the least-squares slope over the centre's and the design's runs (_design_fit).
 
@@ -533,7 +539,8 @@ def build_surrogate(keys: Sequence[str], parameters: Sequence[Parameter], candid
                                       None if sd is None else np.vstack([noise, sd[order]]))
     lim = None if bounds is None else np.array([bounds.get(k, (-np.inf, np.inf)) for k in keys], dtype=float)
     sur = Surrogate(keys, list(parameters), y0, J, noise, effects, {c.name: c for c in candidates}, lim,
-                    discrepancy_sd=discrepancy, J_se=J_se, design_map=design_map, design_cov=design_cov)
+                    discrepancy_sd=discrepancy, J_se=J_se, design_map=design_map, design_cov=design_cov,
+                    piles=None if piles is None else [piles.get(k, k.split(".", 1)[0]) for k in keys])
     thetas = validation_thetas(parameters, validation)
     if thetas:
         with warnings.catch_warnings():
@@ -684,6 +691,26 @@ class Problem:
         fit_var = np.diag(self.sur.fit_cov(theta))[self.rows]
         return self.measured_var + self.sur.model_var(effect, strength)[self.rows] + fit_var
 
+    def same_pile_cov(self, effect: str | None = None, strength: float | None = None) -> np.ndarray:
+        """(n_rows, n_rows) the model's own noise (Surrogate.model_var) between the rows read from
+        one pile (Surrogate.piles), zero elsewhere and on the diagonal: the readings of one pile
+        share its noise, in the lab as in DEM, so a pile that came out high errs in all of them.
+        Their correlation is the design runs' residual correlation (a cone angle and a flank fit
+        of one pile move together or against each other); without a design (steps, three centre
+        seeds) there is no estimate, and the rows stay independent."""
+        n = len(self.rows)
+        if self.sur.design_cov is None:
+            return np.zeros((n, n))
+        cov = self.sur.design_cov[np.ix_(self.rows, self.rows)]
+        sd = np.sqrt(np.diag(cov))
+        with np.errstate(invalid="ignore", divide="ignore"):
+            rho = np.nan_to_num(cov / np.outer(sd, sd))
+        pile = np.asarray(self.sur.piles, dtype=object)[self.rows]
+        one_pile = (pile[:, None] == pile[None, :]) & (self.family != RANGE_TEST)[:, None]
+        np.fill_diagonal(one_pile, False)
+        mv = np.sqrt(self.sur.model_var(effect, strength)[self.rows])
+        return np.where(one_pile, rho * np.outer(mv, mv), 0.0)
+
     def prediction_cov(self, theta: np.ndarray | None = None) -> np.ndarray:
         """(n_rows, n_rows) the surrogate's fit error at `theta` between the measured rows: the
         off-diagonal part the diagonal `variance` leaves out."""
@@ -793,9 +820,11 @@ class Diagnosis:
 
 def held_out_covariance(prob: Problem, fit_cal: Fit) -> np.ndarray:
     """The gate's covariance of the held-out residuals: the calibration's parameter uncertainty
-    carried through J and each row's own variance at the calibrated point. A design's fit error
-    is shared between responses (every response is fitted to the same runs), which the
-    calibration's diagonal weights leave out; with its off-diagonal part C between the rows,
+    carried through J and each row's own variance at the calibrated point. Where a design fitted
+    the surrogate, two parts are shared between rows, which the calibration's diagonal weights
+    leave out: its fit error (every response is fitted to the same runs) and the noise of one
+    pile read by one test's several responses (Problem.same_pile_cov). With their off-diagonal
+    part C between the rows,
     dtheta = G e_cal (G the calibration's gain) and r_held = e_held - J_held dtheta, it adds
     C_hh + J_h G C_cc G' J_h' - J_h G C_ch - C_hc G' J_h' (linear propagation at the calibrated point)."""
     cal, held = prob.is_cal, ~prob.is_cal
@@ -803,7 +832,7 @@ def held_out_covariance(prob: Problem, fit_cal: Fit) -> np.ndarray:
     V = J[held] @ fit_cal.cov @ J[held].T + np.diag(fit_cal.var[held])
     if prob.sur.design_map is None:
         return V
-    C = prob.prediction_cov(fit_cal.theta)
+    C = prob.prediction_cov(fit_cal.theta) + prob.same_pile_cov(fit_cal.effect, fit_cal.strength)
     C = C - np.diag(np.diag(C))  # the diagonal is in fit_cal.var already
     K = J[held] @ fit_cal.cov @ (J[cal] / fit_cal.var[cal][:, None]).T  # J_h G
     C_hc = C[np.ix_(held, cal)]

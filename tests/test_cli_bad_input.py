@@ -39,6 +39,8 @@ def nothing_runs(monkeypatch):
     (["bench", "diagnose", "--kinds", "effect,null", "--effects", "none", "--store", "{tmp}/b.sqlite"],
      "effect cases need 1 or more effects in the library, it has 0: draw null cases alone"),
     (["bench", "diagnose", "--kinds", "nulls", "--store", "{tmp}/b.sqlite"], "unknown case kinds ['nulls']"),
+    (["bench", "diagnose", "--kinds", "null", "--design-runs", "9", "--store", "{tmp}/b.sqlite"],
+     "design_runs = 9: give 0 (finite-difference steps)"),
     (["bench", "diagnose", "--kinds", "null", "--effects", "moisture", "--store", "{tmp}/b.sqlite"],
      "unknown effects ['moisture']"),
     (["diagnose", "paper", "--step-seeds", "4", "--store", "{tmp}/d.sqlite"], "step_seeds = 4: give 1 to 3"),

@@ -240,6 +240,19 @@ def test_every_response_says_what_its_rig_can_read():
     assert all(lo < hi for lo, hi in bounds.values())
 
 
+def test_each_response_names_the_pile_it_is_read_from():
+    # the three angle-of-repose set-ups are three piles of one run; every other test one run or bed
+    piles = {k: battery.reading_pile(k) for k, _ in battery.battery_responses()}
+    aor = {p for k, p in piles.items() if k.startswith("angle_of_repose.")}
+    assert aor == {f"angle_of_repose.{name}" for name, *_ in battery.AOR_SETUPS}
+    assert piles["angle_of_repose.wide_cone_deg"] == piles["angle_of_repose.wide_angle_deg"] != \
+        piles["angle_of_repose.paper_angle_deg"]
+    assert {p for k, p in piles.items() if not k.startswith("angle_of_repose.")} == \
+        {k.split(".")[0] for k in piles if not k.startswith("angle_of_repose.")}
+    cluster = {battery.reading_pile(k) for k, _ in battery.battery_responses(component="cluster")}
+    assert len(cluster) == len({k.split(".")[0] for k, _ in battery.battery_responses(component="cluster")})
+
+
 def test_battery_simulator_runs_on_its_own_thread_count_and_restores_the_callers(monkeypatch):
     # twins run in worker processes through BatterySimulator.run: each must keep to one thread
     import numba

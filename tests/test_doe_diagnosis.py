@@ -571,17 +571,17 @@ def test_a_design_refuses_what_it_cannot_fit_and_fits_around_a_missed_reading():
         build_surrogate(keys, PARAMS, [], results, seeds=(0, 1, 2), design_runs=12)
 
 
-def test_the_gate_counts_a_designs_fit_error_where_the_calibration_reads_it():
+def test_the_gate_counts_a_designs_fit_error_and_one_piles_shared_noise():
     # A plane read by a 12-run design with 8 centre replicates, 0.5 sd of DEM noise a response,
     # and a material 4 steps of mu_r beyond the design's box: there the fitted centre and slopes
     # err by about as much as the noise itself (the leverage of an extrapolation). The calibration
-    # reads the angle and the slide; the gate holds out a response whose design runs share the
-    # angle's noise (the same pile, correlation 0.8: its fit error partly cancels the error the
-    # angle puts into theta) and one with noise of its own. Over 2,000 draws of design and
-    # measurement the gate's covariance must be the held-out residuals' own. The truth is a
-    # plane, so the discrepancy is set to its true 0 (its floor at 0 biases it up, a separate and
-    # conservative matter). Tolerance 12%: three standard errors of a 2,000-draw variance (9.5%)
-    # and the plug-in estimates' own bias, +2 to +4% at 8,000 draws.
+    # reads the angle and the slide; the gate holds out a second reading of the angle's pile
+    # (correlation 0.8 in every run and in the lab's pile: its noise and its fit error partly
+    # cancel the error the angle puts into theta) and a response with noise of its own. Over
+    # 2,000 draws of design and measurement the gate's covariance must be the held-out residuals'
+    # own. The truth is a plane, so the discrepancy is set to its true 0 (its floor at 0 biases it
+    # up, a separate and conservative matter). Tolerance 12%: three standard errors of a
+    # 2,000-draw variance (9.5%) and the plug-in estimates' own bias, +2 to +4% at 8,000 draws.
     from doe.diagnosis import Problem, held_out_covariance
 
     params = [Parameter("mu_s", 0.55, 0.05), Parameter("mu_r", 0.03, 0.02)]
@@ -598,27 +598,37 @@ def test_the_gate_counts_a_designs_fit_error_where_the_calibration_reads_it():
         return dict(zip(keys, mean(t) + sd * np.array([n[0], n[1], rho * n[0] + np.sqrt(1 - rho**2) * n[2], n[3]])))
 
     pts = surrogate_points(params, [], seeds=seeds, design_runs=12)
-    r, V, r0, V0 = [], [], [], []
+    variants = {"full": ([], []), "own piles": ([], []), "steps": ([], [])}
     for draw in range(2000):
         rng = np.random.default_rng(draw)
         sur = build_surrogate(keys, params, [], [run(p["theta"], rng) for p in pts], seeds=seeds, design_runs=12)
         sur = dataclasses.replace(sur, discrepancy_sd=np.zeros(len(keys)))
-        lab = mean(true) + rng.normal(0, sd, 4) + rng.normal(0, lab_sd, 4)  # separate lab piles
+        assert sur.piles == ["aor", "incline", "aor", "discharge"]  # by default a test is one pile
+        lab = np.array(list(run(true, rng).values())) + rng.normal(0, lab_sd, 4)  # a pile's readings, by hand
         m = read_measured(pd.DataFrame([{"test": k.split(".")[0], "component": "seed", "response": k.split(".")[1],
                                          "value": v, "sd": lab_sd} for k, v in zip(keys, lab)]))
-        for s, res, cov in ((sur, r, V), (dataclasses.replace(sur, design_map=None, design_cov=None), r0, V0)):
+        for name, s in (("full", sur), ("own piles", dataclasses.replace(sur, piles=list(keys))),
+                        ("steps", dataclasses.replace(sur, design_map=None, design_cov=None))):
             prob = Problem(s, m, ["aor.angle", "incline"])
             fit = prob.fit(prob.is_cal)
             held = ~prob.is_cal
-            res.append(prob.y[held] - s.predict(fit.theta)[prob.rows][held])
-            cov.append(held_out_covariance(prob, fit))
-    emp = np.cov(np.array(r).T)
-    assert np.diag(np.mean(V, axis=0)) == pytest.approx(np.diag(emp), rel=0.12)
-    chi = [x @ np.linalg.solve(c, x) for x, c in zip(r, V)]
+            variants[name][0].append(prob.y[held] - s.predict(fit.theta)[prob.rows][held])
+            variants[name][1].append(held_out_covariance(prob, fit))
+
+    def emp_model_chi2(name):
+        r, V = variants[name]
+        return (np.cov(np.array(r).T), np.mean(V, axis=0), np.mean([x @ np.linalg.solve(c, x) for x, c in zip(r, V)]))
+
+    emp, model, chi2 = emp_model_chi2("full")
+    assert np.diag(model) == pytest.approx(np.diag(emp), rel=0.12)
     # 2 held-out dof: three standard errors of a 2,000-draw mean of chi2(2), and the plug-in's
-    # bias (the mean was 2.05 at 8,000 draws)
-    assert np.mean(chi) == pytest.approx(2.0, abs=3 * np.sqrt(2 * 2 / 2000) + 0.05)
+    # bias (the mean was 2.02 at 8,000 draws)
+    assert chi2 == pytest.approx(2.0, abs=3 * np.sqrt(2 * 2 / 2000) + 0.05)
+    # each pile read alone: the shared noise that cancels is not counted, and the second reading's
+    # variance is overstated by half (8,000 draws: 1.66 against 1.10): a conservative gate
+    emp, model, chi2 = emp_model_chi2("own piles")
+    assert model[0, 0] > 1.3 * emp[0, 0] and chi2 < 1.85
     # without the fit error (steps' bookkeeping on a design's surrogate) the gate is overconfident:
-    # the independent response's variance is 41% short, and the statistic's mean 3.0, not 2
-    assert np.diag(np.mean(V0, axis=0))[1] < 0.75 * emp[1, 1]
-    assert np.mean([x @ np.linalg.solve(c, x) for x, c in zip(r0, V0)]) > 2.6
+    # the independent response's variance is 41% short, and the statistic's mean 2.66, not 2
+    emp, model, chi2 = emp_model_chi2("steps")
+    assert model[1, 1] < 0.75 * emp[1, 1] and chi2 > 2.4

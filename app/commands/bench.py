@@ -30,6 +30,9 @@ def add_arguments(parser) -> None:
     parser.add_argument("--workers", type=int, default=1, help="diagnose: battery runs side by side")
     parser.add_argument("--validation", type=int, default=None,
                         help="diagnose: validation runs of the linear surrogate (default: GapLab's)")
+    parser.add_argument("--design-runs", type=int, default=None, metavar="N",
+                        help="diagnose: fit the surrogate's sensitivities to an N-run Plackett-Burman design "
+                             "(8-24; 0: one step a parameter; default: the component's, GapLab's)")
     parser.add_argument("--kinds", default=None,
                         help="diagnose: comma-separated case kinds among effect, null, out (default: all, "
                              "3:1:1); `null` alone measures the false-positive rate")
@@ -103,6 +106,8 @@ def _bench_diagnose(args) -> int:
     extra = {} if args.force_velocity is None else {"force_velocity": args.force_velocity}  # else the battery's
     if args.validation is not None:
         extra["validation"] = args.validation
+    if args.design_runs is not None:
+        extra["design_runs"] = args.design_runs
     if args.effects is not None:
         extra["effects"] = () if args.effects == "none" else tuple(e for e in args.effects.split(",") if e)
     kinds = tuple(args.kinds.split(",")) if args.kinds else CASE_KINDS

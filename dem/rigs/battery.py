@@ -414,6 +414,19 @@ def battery_responses(tests=None, component: str = "seed") -> list[tuple[str, Re
     return [(f"{t.name}.{r.name}", r) for t in _select(tests, component) for r in t.responses_for(component)]
 
 
+def reading_pile(key: str) -> str:
+    """The simulation a battery response is read from: each angle-of-repose set-up its own pile
+    (one seed, three piles, their own random draws), every other test one run or bed (a cluster
+    pile's angle, cone and toe; the two orifices of one settled bed). Readings of one pile share
+    its noise, in DEM and in the lab."""
+    test, response = key.split(".", 1)
+    if test == "angle_of_repose":
+        setup = response.split("_", 1)[0]
+        if setup in {name for name, *_ in AOR_SETUPS}:
+            return f"{test}.{setup}"
+    return test
+
+
 def run_battery(spec: ModelSpec, tests=None, seed: int = 0, size: str = "small", component: str = "seed",
                 progress: Callable[[str], None] | None = None) -> dict[str, float]:
     """{"test.response": value} of the tests (default: every test of `component`), in the order

@@ -145,6 +145,10 @@ class BatterySimulator:
         """What each rig can read at all (an incline stops at 90 deg, a ratio lies in [0, 1])."""
         return {k: r.bounds for k, r in battery.battery_responses(self.tests, self.component)}
 
+    def piles(self) -> dict[str, str]:
+        """The simulation each response is read from (battery.reading_pile)."""
+        return {k: battery.reading_pile(k) for k in self.keys()}
+
     def __call__(self, point: dict) -> dict[str, float]:
         effects = {point["effect"]: point["strength"]} if point.get("effect") else {}
         return self.run(point["theta"], effects, int(point["seed"]))
