@@ -275,10 +275,10 @@ class Surrogate:
         effects = {n: EffectCurve(c.off, c.strengths, pad(c.delta), pad(c.noise_sd)) for n, c in self.effects.items()}
         bounds = None if self.bounds is None else np.vstack([self.bounds, np.tile([-np.inf, np.inf], (len(ranged), 1))])
         n = len(ranged)
-        design_map = design_cov = None
-        if self.design_map is not None:  # a parameter is its own range row: no fit error
-            design_map = np.concatenate([self.design_map, np.zeros((n,) + self.design_map.shape[1:])])
-            design_cov = np.pad(self.design_cov, ((0, n), (0, n)))
+        # a parameter is its own range row: no fit error, no noise
+        design_map = None if self.design_map is None else \
+            np.concatenate([self.design_map, np.zeros((n,) + self.design_map.shape[1:])])
+        design_cov = None if self.design_cov is None else np.pad(self.design_cov, ((0, n), (0, n)))
         return Surrogate(keys, self.parameters, np.r_[self.y0, self.theta0[ranged]], np.vstack([self.J, rows]),
                          np.r_[self.noise_sd, np.zeros(n)], effects, dict(self.candidates), bounds,
                          np.r_[self.discrepancy_sd, np.zeros(n)],
@@ -647,6 +647,7 @@ class Fit:
     effect: str | None = None
     strength: float | None = None
     var: np.ndarray | None = None  # every measured row's variance at this fit's point (Problem.variance)
+    noise_cov: np.ndarray | None = None  # and their covariance there (Problem.covariance)
 
 
 # how many times Problem.fit re-weighs where the variance depends on the point (a design's fit
@@ -691,13 +692,13 @@ class Problem:
         fit_var = np.diag(self.sur.fit_cov(theta))[self.rows]
         return self.measured_var + self.sur.model_var(effect, strength)[self.rows] + fit_var
 
-    def same_pile_cov(self, effect: str | None = None, strength: float | None = None) -> np.ndarray:
-        """(n_rows, n_rows) the model's own noise (Surrogate.model_var) between the rows read from
+    def same_pile_corr(self) -> np.ndarray:
+        """(n_rows, n_rows) the correlation of the model's own noise between the rows read from
         one pile (Surrogate.piles), zero elsewhere and on the diagonal: the readings of one pile
         share its noise, in the lab as in DEM, so a pile that came out high errs in all of them.
-        Their correlation is the design runs' residual correlation (a cone angle and a flank fit
-        of one pile move together or against each other); without a design (steps, three centre
-        seeds) there is no estimate, and the rows stay independent."""
+        It is the design runs' residual correlation (a cone angle and a flank fit of one pile move
+        together or against each other); without a design (steps, three centre seeds) there is
+        no estimate, and the rows stay independent."""
         n = len(self.rows)
         if self.sur.design_cov is None:
             return np.zeros((n, n))
@@ -708,13 +709,27 @@ class Problem:
         pile = np.asarray(self.sur.piles, dtype=object)[self.rows]
         one_pile = (pile[:, None] == pile[None, :]) & (self.family != RANGE_TEST)[:, None]
         np.fill_diagonal(one_pile, False)
+        return np.where(one_pile, rho, 0.0)
+
+    def same_pile_cov(self, effect: str | None = None, strength: float | None = None) -> np.ndarray:
+        """same_pile_corr scaled by the model's own sd (Surrogate.model_var) with the effect."""
         mv = np.sqrt(self.sur.model_var(effect, strength)[self.rows])
-        return np.where(one_pile, rho * np.outer(mv, mv), 0.0)
+        return self.same_pile_corr() * np.outer(mv, mv)
 
     def prediction_cov(self, theta: np.ndarray | None = None) -> np.ndarray:
-        """(n_rows, n_rows) the surrogate's fit error at `theta` between the measured rows: the
-        off-diagonal part the diagonal `variance` leaves out."""
+        """(n_rows, n_rows) the surrogate's fit error at `theta` between the measured rows."""
         return self.sur.fit_cov(theta)[np.ix_(self.rows, self.rows)]
+
+    def covariance(self, effect: str | None = None, strength: float | None = None,
+                   theta: np.ndarray | None = None) -> np.ndarray:
+        """(n_rows, n_rows) the rows' variances (`variance`) and what rows share where a design
+        fitted the surrogate: its fit error at `theta` (every response is fitted to the same runs)
+        and one pile's noise (same_pile_cov). Diagonal from steps."""
+        cov = np.diag(self.variance(effect, strength, theta))
+        if self.sur.design_cov is None:
+            return cov
+        shared = self.prediction_cov(theta) + self.same_pile_cov(effect, strength)
+        return cov + shared - np.diag(np.diag(shared))
 
     # the model at the measured rows
     def _design(self, effect, strength):
@@ -724,28 +739,36 @@ class Problem:
             offset = offset + self.sur.effects[effect](strength)[self.rows]
         return J, offset
 
+    def _whitener(self, cov: np.ndarray, mask: np.ndarray) -> np.ndarray:
+        """W with W' W = the inverse of the rows' covariance in `mask` (diagonal from steps)."""
+        block = cov[np.ix_(mask, mask)]
+        if self.sur.design_cov is None:
+            return np.diag(1.0 / np.sqrt(np.diag(block)))
+        return np.linalg.inv(np.linalg.cholesky(block))
+
     def fit(self, mask: np.ndarray, effect: str | None = None, strength: float | None = None) -> Fit:
-        """theta by weighted least squares on the rows in `mask`, with the weak prior. Where the
-        surrogate's fit error grows away from its centre (a design), the weights are each row's
-        variance at the previous pass's point, from the centre on (FIT_PASSES passes at most)."""
+        """theta by generalised least squares on the rows in `mask` (weighted, where the rows are
+        independent), with the weak prior. Where the surrogate's fit error grows away from its
+        centre (a design), the rows' covariance is the previous pass's point's, from the centre on
+        (FIT_PASSES passes at most)."""
         J, offset = self._design(effect, strength)
         theta = self.sur.theta0
         for _ in range(FIT_PASSES if self.sur.design_map is not None else 1):
-            var = self.variance(effect, strength, theta)
-            w = 1.0 / np.sqrt(var[mask])
-            A = np.vstack([J[mask] * w[:, None], np.diag(1.0 / self.prior_sd)])
-            b = np.r_[(self.y[mask] - offset[mask]) * w, np.zeros(len(self.prior_sd))]
+            W = self._whitener(self.covariance(effect, strength, theta), mask)
+            Jw, bw = W @ J[mask], W @ (self.y[mask] - offset[mask])
+            A = np.vstack([Jw, np.diag(1.0 / self.prior_sd)])
+            b = np.r_[bw, np.zeros(len(self.prior_sd))]
             cov = np.linalg.pinv(A.T @ A)
             dtheta = cov @ A.T @ b
             moved = np.max(np.abs(self.sur.theta0 + dtheta - theta) / self.prior_sd, initial=0.0)
             theta = self.sur.theta0 + dtheta
             if moved < 1e-6:
                 break
-        r = (self.y[mask] - offset[mask] - J[mask] @ dtheta) * w
-        hat = np.trace((J[mask] * w[:, None]) @ cov @ (J[mask] * w[:, None]).T)
-        # the rows' variance where the fit ended: the gate and the predictions are read there
-        return Fit(theta, cov, float(r @ r), float(mask.sum() - hat), effect, strength,
-                   self.variance(effect, strength, theta))
+        r = bw - Jw @ dtheta
+        hat = np.trace(Jw @ cov @ Jw.T)
+        # the rows' covariance where the fit ended: the gate and the predictions are read there
+        noise = self.covariance(effect, strength, theta)
+        return Fit(theta, cov, float(r @ r), float(mask.sum() - hat), effect, strength, np.diag(noise).copy(), noise)
 
     def fit_effect(self, mask: np.ndarray, effect: str) -> tuple[Fit, np.ndarray, np.ndarray]:
         """Profile the effect's strength on its grid: the best fit and the profile (grid,
@@ -757,18 +780,24 @@ class Problem:
 
     def deviance(self, fit: Fit, mask: np.ndarray) -> float:
         """-2 log posterior of the rows in `mask` at a fit, up to one constant for every fit:
-        chi-square, the weak prior, and the log of each row's variance. The variance depends on
+        chi-square, the weak prior, and the log of each row's variance (of the rows' covariance's
+        determinant where they share noise). The variance depends on
         the effect and its strength (a standing-or-falling column is noisier than a heap), so
         without that term a strength where the model is noisy would win by its noise alone."""
         d = (fit.theta - self.sur.theta0) / self.prior_sd
-        return float(fit.chi2 + d @ d + np.sum(np.log(fit.var[mask])))
+        if self.sur.design_cov is None:
+            return float(fit.chi2 + d @ d + np.sum(np.log(fit.var[mask])))
+        return float(fit.chi2 + d @ d + np.linalg.slogdet(fit.noise_cov[np.ix_(mask, mask)])[1])
 
     def chi2(self, fit: Fit, mask: np.ndarray, extra_var: np.ndarray | float = 0.0) -> float:
         """Chi-square of the rows in `mask` at a fit's point, with `extra_var` added to each
         row's variance (0: the fit's own chi2)."""
         J, offset = self._design(fit.effect, fit.strength)
         r = self.y[mask] - offset[mask] - J[mask] @ (fit.theta - self.sur.theta0)
-        return float(np.sum(r**2 / (fit.var[mask] + extra_var)))
+        if self.sur.design_cov is None:
+            return float(np.sum(r**2 / (fit.var[mask] + extra_var)))
+        cov = fit.noise_cov[np.ix_(mask, mask)] + np.diag(np.broadcast_to(extra_var, r.shape))
+        return float(r @ np.linalg.solve(cov, r))
 
     def predict(self, fit: Fit, mask: np.ndarray, baseline_noise: bool = False) -> tuple[np.ndarray, np.ndarray]:
         """Mean and variance (parameter + measurement + DEM noise) at the rows in `mask`; the DEM
@@ -819,24 +848,21 @@ class Diagnosis:
 
 
 def held_out_covariance(prob: Problem, fit_cal: Fit) -> np.ndarray:
-    """The gate's covariance of the held-out residuals: the calibration's parameter uncertainty
-    carried through J and each row's own variance at the calibrated point. Where a design fitted
-    the surrogate, two parts are shared between rows, which the calibration's diagonal weights
-    leave out: its fit error (every response is fitted to the same runs) and the noise of one
-    pile read by one test's several responses (Problem.same_pile_cov). With their off-diagonal
-    part C between the rows,
-    dtheta = G e_cal (G the calibration's gain) and r_held = e_held - J_held dtheta, it adds
-    C_hh + J_h G C_cc G' J_h' - J_h G C_ch - C_hc G' J_h' (linear propagation at the calibrated point)."""
+    """The gate's covariance of the held-out residuals r = y_h - J_h theta_hat: the calibration's
+    parameter uncertainty carried through J and the rows' own covariance at the calibrated point.
+    Where a design fitted the surrogate, held-out rows share noise with the calibration's rows
+    (one pile's readings, the fit error of one set of runs): with the calibration's gain
+    G = cov J_c' S_cc^-1 and K = J_h G, the shared part S_hc adds -K S_ch - S_hc K' (linear
+    propagation at the calibrated point; the calibration's own rows are in its cov already)."""
     cal, held = prob.is_cal, ~prob.is_cal
     J = prob.sur.J[prob.rows]
-    V = J[held] @ fit_cal.cov @ J[held].T + np.diag(fit_cal.var[held])
-    if prob.sur.design_map is None:
+    S = fit_cal.noise_cov
+    V = J[held] @ fit_cal.cov @ J[held].T + S[np.ix_(held, held)]
+    if prob.sur.design_cov is None:  # steps: the rows are independent
         return V
-    C = prob.prediction_cov(fit_cal.theta) + prob.same_pile_cov(fit_cal.effect, fit_cal.strength)
-    C = C - np.diag(np.diag(C))  # the diagonal is in fit_cal.var already
-    K = J[held] @ fit_cal.cov @ (J[cal] / fit_cal.var[cal][:, None]).T  # J_h G
-    C_hc = C[np.ix_(held, cal)]
-    return V + C[np.ix_(held, held)] + K @ C[np.ix_(cal, cal)] @ K.T - K @ C_hc.T - C_hc @ K.T
+    K = J[held] @ fit_cal.cov @ np.linalg.solve(S[np.ix_(cal, cal)], J[cal]).T
+    S_hc = S[np.ix_(held, cal)]
+    return V - K @ S_hc.T - S_hc @ K.T
 
 
 def gate_p_values(chi_held, n_held: int, chi_cal, dof_cal: float):

@@ -7,6 +7,8 @@ strength, the question the blind benchmark asks of DEM twins, but of the surroga
 
     y = y0 + d_k(phi) + e,   e ~ N(0, measurement var + the model's var with the effect at phi)
 
+(the readings of one pile correlated as the gate has them, where a design estimated it)
+
 at the rows of a measured table (their sd; the values are not used), calibrated and gated exactly
 as `diagnose` does: weighted least squares of the baseline parameters on the calibration rows,
 with the weak prior; chi-square of the held-out residuals with their full covariance, and of the
@@ -46,8 +48,8 @@ class _GateMaps:
         cal, held = prob.is_cal, ~prob.is_cal
         fit = prob.fit(cal)
         J = prob.sur.J[prob.rows]
-        self.w_cal = 1.0 / np.sqrt(fit.var[cal])  # the fit's own weights (a design's: at its point)
-        self.G = fit.cov @ (J[cal] * (self.w_cal**2)[:, None]).T   # dtheta = G y_cal
+        self.W_cal = prob._whitener(fit.noise_cov, cal)  # the fit's own weights (a design's: at its point)
+        self.G = fit.cov @ (self.W_cal.T @ self.W_cal @ J[cal]).T   # dtheta = G y_cal
         self.J_cal, self.J_held = J[cal], J[held]
         self.dof_cal = fit.dof
         self.V = held_out_covariance(prob, fit)
@@ -59,7 +61,7 @@ class _GateMaps:
         """(whitened calibration residuals, held-out residuals) of deviations dev (..., n_rows)."""
         cal, held = self.prob.is_cal, ~self.prob.is_cal
         dtheta = dev[..., cal] @ self.G.T
-        r_cal = (dev[..., cal] - dtheta @ self.J_cal.T) * self.w_cal
+        r_cal = (dev[..., cal] - dtheta @ self.J_cal.T) @ self.W_cal.T
         r_held = dev[..., held] - dtheta @ self.J_held.T
         return r_cal, r_held
 
@@ -111,6 +113,7 @@ class GatePower:
         self.is_range = prob.family == RANGE_TEST
         self.range_dev = np.where(self.is_range, prob.y - prob.sur.y0[prob.rows], 0.0)
         self.z = np.random.default_rng(seed).standard_normal((n_draws, len(prob.rows)))
+        self.same_pile = prob.same_pile_corr()
 
     def _theta(self, theta: Mapping[str, float] | None) -> np.ndarray:
         sur = self.prob.sur
@@ -131,8 +134,14 @@ class GatePower:
         signature, model_var = self._signature(effects)
         dtheta = self._theta(theta) - prob.sur.theta0
         mean = signature + np.where(lab, prob.sur.J[prob.rows] @ dtheta, self.range_dev)
-        sd = np.where(lab, np.sqrt(prob.measured_var + model_var), 0.0)
-        return mean + self.z * sd
+        # the lab rows' noise: measurement and model, the readings of one pile correlated as the
+        # gate has them (Problem.same_pile_corr; independent without a design)
+        sd = np.sqrt(prob.measured_var + model_var)[lab]
+        model_sd = np.sqrt(model_var)[lab]
+        cov = np.diag(sd**2) + self.same_pile[np.ix_(lab, lab)] * np.outer(model_sd, model_sd)
+        dev = np.tile(mean, (len(self.z), 1))
+        dev[:, lab] += self.z[:, lab] @ np.linalg.cholesky(cov).T
+        return dev
 
     def __call__(self, effects: Mapping[str, float], theta: Mapping[str, float] | None = None) -> dict:
         """Power at `effects` ({name: strength}; empty: the gate's false-positive rate) for a

@@ -52,6 +52,38 @@ def test_without_an_effect_the_gate_fires_at_its_alpha(surrogate, table):
     assert GatePower(surrogate, table, CAL, n_draws=20000)({})["power"] < 0.01 - 3 * 0.0007
 
 
+def test_the_readings_of_one_pile_are_drawn_together_as_the_gate_has_them(table):
+    # a design surrogate whose pile reads its angle and its slow angle with one noise (correlation
+    # 0.9 in every run): the power's draws carry that correlation between the two rows (scaled by
+    # the model's share of each row's variance), and with the fit error left out the gate's
+    # covariance is the draws' own, so its size is alpha exactly. 20,000 draws: the correlation's
+    # sd is under 0.007, the rate's 0.0007
+    import dataclasses
+
+    def pile_truth(theta, seed):
+        y = truth(theta, None, 0.0, seed)
+        n = np.random.default_rng([seed, 7, int(1e6 * sum(theta.values()))]).normal(0, 1, 2)
+        y["aor.angle"] += 2.0 * n[0]
+        y["aor.slow"] += 2.0 * (0.9 * n[0] + np.sqrt(1 - 0.9**2) * n[1])
+        return y
+
+    pts = surrogate_points(PARAMS, [], seeds=(0, 1, 2), design_runs=12)
+    sur = build_surrogate(KEYS, PARAMS, [], [pile_truth(p["theta"], p["seed"]) for p in pts], seeds=(0, 1, 2),
+                          design_runs=12)
+    lab_only = table[table["test"] != "measured_range"]
+    gate = GatePower(dataclasses.replace(sur, design_map=None), lab_only, CAL, n_draws=20000)
+    rows = list(gate.prob.measured["key"])
+    i, j = rows.index("aor.angle"), rows.index("aor.slow")
+    rho = gate.prob.same_pile_corr()[i, j]
+    assert rho > 0.7  # the design's residuals see the shared noise
+    dev = gate.deviations({})
+    var = gate.prob.variance()
+    model = gate.prob.sur.model_var()[gate.prob.rows]
+    expected = rho * np.sqrt(model[i] * model[j] / (var[i] * var[j]))
+    assert np.corrcoef(dev[:, i], dev[:, j])[0, 1] == pytest.approx(expected, abs=0.02)
+    assert gate({})["power"] == pytest.approx(0.01, abs=3 * 0.0007)
+
+
 @pytest.mark.parametrize("strength", [0.3, 0.6])
 def test_the_held_out_test_is_noncentral_chi_square_where_the_effect_leaves_the_noise_alone(surrogate, table, strength):
     # drag moves only the deterministic free-fall time: the held-out statistic of the draws is
