@@ -29,12 +29,14 @@ The measured ranges of the contact parameters (Tables 2-5) are data too: a pseud
 
 1. Calibrate: weighted least squares of the baseline parameters on the calibration tests only,
    with a weak prior (sd = the measured range's full width, or 10 steps) that keeps unidentified
-   directions at the centre; with a design's fit error the rows are re-weighed at the point the
-   calibration reaches. The acceptable set is the Gaussian posterior (theta_hat, cov).
+   directions at the centre. Where a design fitted the surrogate, rows share noise (the readings
+   of one pile; the fit error of one set of runs, which grows away from the centre): the
+   calibration is then generalised least squares over the rows' full covariance, taken at the
+   point it reaches. The acceptable set is the Gaussian posterior (theta_hat, cov).
 2. Where: predict every held-out response over that set (variance J cov J' + measurement +
    surrogate noise), standardized residuals z; the gate is a chi-square test of the held-out
-   residuals with their full covariance (a design's fit error is shared between responses)
-   and of the calibration misfit (alpha split between them),
+   residuals with their full covariance (with a design, what they share with the calibration's
+   rows too) and of the calibration misfit (alpha split between them),
    so "no detectable gap" is an answer.
 3. Which: per candidate, the share of the held-out residual along the part of its signature that
    re-tuning the baseline cannot produce (signature with the column space of J projected out);
@@ -706,8 +708,8 @@ class Problem:
         sd = np.sqrt(np.diag(cov))
         with np.errstate(invalid="ignore", divide="ignore"):
             rho = np.nan_to_num(cov / np.outer(sd, sd))
-        pile = np.asarray(self.sur.piles, dtype=object)[self.rows]
-        one_pile = (pile[:, None] == pile[None, :]) & (self.family != RANGE_TEST)[:, None]
+        pile = np.asarray(self.sur.piles, dtype=object)[self.rows]  # a range row is a pile of its own
+        one_pile = pile[:, None] == pile[None, :]
         np.fill_diagonal(one_pile, False)
         return np.where(one_pile, rho, 0.0)
 
@@ -739,7 +741,7 @@ class Problem:
             offset = offset + self.sur.effects[effect](strength)[self.rows]
         return J, offset
 
-    def _whitener(self, cov: np.ndarray, mask: np.ndarray) -> np.ndarray:
+    def whitener(self, cov: np.ndarray, mask: np.ndarray) -> np.ndarray:
         """W with W' W = the inverse of the rows' covariance in `mask` (diagonal from steps)."""
         block = cov[np.ix_(mask, mask)]
         if self.sur.design_cov is None:
@@ -754,7 +756,7 @@ class Problem:
         J, offset = self._design(effect, strength)
         theta = self.sur.theta0
         for _ in range(FIT_PASSES if self.sur.design_map is not None else 1):
-            W = self._whitener(self.covariance(effect, strength, theta), mask)
+            W = self.whitener(self.covariance(effect, strength, theta), mask)
             Jw, bw = W @ J[mask], W @ (self.y[mask] - offset[mask])
             A = np.vstack([Jw, np.diag(1.0 / self.prior_sd)])
             b = np.r_[bw, np.zeros(len(self.prior_sd))]

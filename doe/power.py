@@ -10,11 +10,12 @@ strength, the question the blind benchmark asks of DEM twins, but of the surroga
 (the readings of one pile correlated as the gate has them, where a design estimated it)
 
 at the rows of a measured table (their sd; the values are not used), calibrated and gated exactly
-as `diagnose` does: weighted least squares of the baseline parameters on the calibration rows,
-with the weak prior; chi-square of the held-out residuals with their full covariance, and of the
-calibration misfit; the gate fires when either p-value is below alpha / 2. Both statistics are
-linear-Gaussian in e, so the power is computed by drawing e (common random numbers along the
-strength grid, so the curve is smooth) and applying the gate's linear maps: it includes the joint
+as `diagnose` does: weighted (generalised, where a design gives rows shared noise) least
+squares of the baseline parameters on the calibration rows, with the weak prior; chi-square of
+the held-out residuals with their full covariance, and of the calibration misfit; the gate
+fires when either p-value is below alpha / 2. Both statistics are linear-Gaussian in e, so the
+power is computed by drawing e (common random numbers along the strength grid, so the curve is
+smooth) and applying the gate's linear maps: it includes the joint
 dependence of the two tests and the effect's own DEM noise, which a single noncentral chi-square
 would not. Where the effect leaves the noise alone and every row is a fresh draw, the held-out
 statistic is noncentral chi-square with noncentrality `lambda_held` (tests/test_doe_power.py
@@ -25,7 +26,9 @@ their midpoints moves the power (a material at the edge of a range is flagged mo
 the power is for a stated material, by default the surrogate's centre.
 
 What it leaves out: the response bounds (a reading clipped at a rig's limit) and the surrogate's
-interpolation error along the effect's curve, which the gate does not use either.
+interpolation error along the effect's curve, which the gate does not use either; and a design's
+fit error, which the gate counts but the draws do not (here the surrogate is the truth), so with
+a design the power is on the low side.
 """
 from __future__ import annotations
 
@@ -48,7 +51,7 @@ class _GateMaps:
         cal, held = prob.is_cal, ~prob.is_cal
         fit = prob.fit(cal)
         J = prob.sur.J[prob.rows]
-        self.W_cal = prob._whitener(fit.noise_cov, cal)  # the fit's own weights (a design's: at its point)
+        self.W_cal = prob.whitener(fit.noise_cov, cal)  # the fit's own weights (a design's: at its point)
         self.G = fit.cov @ (self.W_cal.T @ self.W_cal @ J[cal]).T   # dtheta = G y_cal
         self.J_cal, self.J_held = J[cal], J[held]
         self.dof_cal = fit.dof
