@@ -581,7 +581,8 @@ def test_the_gate_counts_a_designs_fit_error_and_one_piles_shared_noise():
     # 2,000 draws of design and measurement the gate's covariance must be the held-out residuals'
     # own. The truth is a plane, so the discrepancy is set to its true 0 (its floor at 0 biases it
     # up, a separate and conservative matter). Tolerance 12%: three standard errors of a
-    # 2,000-draw variance (9.5%) and the plug-in estimates' own bias, +2 to +4% at 8,000 draws.
+    # 2,000-draw variance (9.5%) and the plug-in estimates' own bias, +2 to +4% at 8,000 draws
+    # (results/gate-covariance-2026-12-24/gate_covariance_mc.py, the figures quoted below).
     from doe.diagnosis import Problem, held_out_covariance
 
     params = [Parameter("mu_s", 0.55, 0.05), Parameter("mu_r", 0.03, 0.02)]
