@@ -252,7 +252,7 @@ class GapLab:
         noise = dict(zip(sur.keys, sur.noise_sd))  # the baseline's, as the diagnosis' shrink uses
         x = np.array([theta[p.name] for p in sur.parameters])
         predicted = dict(zip(sur.keys, sur.predict(x, effect, strength)))
-        own_sd = dict(zip(sur.keys, np.sqrt(np.diag(sur.fit_cov(x)) + sur.discrepancy_sd**2)))
+        own_sd = dict(zip(sur.keys, np.sqrt(sur.fit_var(x) + sur.discrepancy_sd**2)))
         rows = []
         for r in m.itertuples():
             if r.test == "measured_range":

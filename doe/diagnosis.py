@@ -63,6 +63,7 @@ from __future__ import annotations
 import math
 import warnings
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Callable, Iterable, Mapping, Sequence
 
 import numpy as np
@@ -73,6 +74,11 @@ from doe.plackett_burman import GENERATOR_ROWS, plackett_burman_matrix
 from doe.runstore import RunStore, run_key, utc_now
 
 RANGE_TEST = "measured_range"
+
+
+def _test_of(key: str) -> str:
+    """The test a "test.response" key belongs to."""
+    return key.split(".", 1)[0]
 TIE_MARGIN = 2.0     # deviance units: "not worth more than a bare mention" (Kass & Raftery 1995)
 PROFILE_CHI2 = 3.841  # 95% profile-likelihood interval of one parameter
 
@@ -259,7 +265,7 @@ class Surrogate:
         if self.discrepancy_sd is None:
             self.discrepancy_sd = np.zeros(len(self.keys))
         if self.piles is None:
-            self.piles = [k.split(".", 1)[0] for k in self.keys]
+            self.piles = [_test_of(k) for k in self.keys]
 
     @property
     def theta0(self) -> np.ndarray:
@@ -305,9 +311,19 @@ class Surrogate:
         n = len(self.keys)
         if self.design_map is None:
             return np.zeros((n, n))
-        d = np.zeros(len(self.parameters)) if theta is None else np.asarray(theta, dtype=float) - self.theta0
-        w = np.einsum("kpr,p->kr", self.design_map, np.r_[1.0, d])
+        w = self._design_weights(theta)
         return self.design_cov * (w @ w.T)
+
+    def _design_weights(self, theta: np.ndarray | None) -> np.ndarray:
+        """(n_keys, n_runs) each prediction at `theta` as a weighted sum of the design's runs."""
+        d = np.zeros(len(self.parameters)) if theta is None else np.asarray(theta, dtype=float) - self.theta0
+        return np.einsum("kpr,p->kr", self.design_map, np.r_[1.0, d])
+
+    def fit_var(self, theta: np.ndarray | None = None) -> np.ndarray:
+        """(n_keys,) the diagonal of fit_cov, without building the matrix (zero from steps)."""
+        if self.design_map is None:
+            return np.zeros(len(self.keys))
+        return np.diag(self.design_cov) * np.sum(self._design_weights(theta) ** 2, axis=1)
 
     def dem_sd(self, effect: str | None = None, strength: float | None = None) -> np.ndarray:
         """Per response, the DEM replicate sd of the model with `effect` at `strength` (the
@@ -542,7 +558,7 @@ def build_surrogate(keys: Sequence[str], parameters: Sequence[Parameter], candid
     lim = None if bounds is None else np.array([bounds.get(k, (-np.inf, np.inf)) for k in keys], dtype=float)
     sur = Surrogate(keys, list(parameters), y0, J, noise, effects, {c.name: c for c in candidates}, lim,
                     discrepancy_sd=discrepancy, J_se=J_se, design_map=design_map, design_cov=design_cov,
-                    piles=None if piles is None else [piles.get(k, k.split(".", 1)[0]) for k in keys])
+                    piles=None if piles is None else [piles.get(k, _test_of(k)) for k in keys])
     thetas = validation_thetas(parameters, validation)
     if thetas:
         with warnings.catch_warnings():
@@ -583,7 +599,7 @@ def _design_fit(keys: Sequence[str], X: np.ndarray, Y: np.ndarray):
         coef = maps[i] @ np.where(ok, Y[:, i], 0.0)
         R[ok, i] = Y[ok, i] - A[ok] @ coef
         resid_var[i] = float(np.nansum(R[:, i] ** 2)) / dof
-        cov = np.linalg.inv(A[ok].T @ A[ok]) * resid_var[i]
+        cov = maps[i] @ maps[i].T * resid_var[i]  # pinv(A) pinv(A)' = (A'A)^-1
         y0[i], J[i], J_se[i] = coef[0], coef[1:], np.sqrt(np.diag(cov)[1:])
     both = np.isfinite(R).astype(float)
     dof_pair = np.maximum(both.T @ both - (n_par + 1), 1.0)
@@ -648,8 +664,12 @@ class Fit:
     dof: float             # n rows - effective number of parameters
     effect: str | None = None
     strength: float | None = None
-    var: np.ndarray | None = None  # every measured row's variance at this fit's point (Problem.variance)
-    noise_cov: np.ndarray | None = None  # and their covariance there (Problem.covariance)
+    noise_cov: np.ndarray | None = None  # the measured rows' covariance at this fit's point (Problem.covariance)
+
+    @property
+    def var(self) -> np.ndarray:
+        """Every measured row's variance at this fit's point (Problem.variance)."""
+        return np.diag(self.noise_cov)
 
 
 # how many times Problem.fit re-weighs where the variance depends on the point (a design's fit
@@ -691,9 +711,9 @@ class Problem:
         its DEM replicate variance with the effect at that strength (the centre's without one),
         the linear part's discrepancy, and the error of its fitted coefficients at `theta`
         (Surrogate.fit_cov; default the centre; zero from steps)."""
-        fit_var = np.diag(self.sur.fit_cov(theta))[self.rows]
-        return self.measured_var + self.sur.model_var(effect, strength)[self.rows] + fit_var
+        return self.measured_var + (self.sur.model_var(effect, strength) + self.sur.fit_var(theta))[self.rows]
 
+    @cached_property
     def same_pile_corr(self) -> np.ndarray:
         """(n_rows, n_rows) the correlation of the model's own noise between the rows read from
         one pile (Surrogate.piles), zero elsewhere and on the diagonal: the readings of one pile
@@ -716,7 +736,7 @@ class Problem:
     def same_pile_cov(self, effect: str | None = None, strength: float | None = None) -> np.ndarray:
         """same_pile_corr scaled by the model's own sd (Surrogate.model_var) with the effect."""
         mv = np.sqrt(self.sur.model_var(effect, strength)[self.rows])
-        return self.same_pile_corr() * np.outer(mv, mv)
+        return self.same_pile_corr * np.outer(mv, mv)
 
     def prediction_cov(self, theta: np.ndarray | None = None) -> np.ndarray:
         """(n_rows, n_rows) the surrogate's fit error at `theta` between the measured rows."""
@@ -727,11 +747,11 @@ class Problem:
         """(n_rows, n_rows) the rows' variances (`variance`) and what rows share where a design
         fitted the surrogate: its fit error at `theta` (every response is fitted to the same runs)
         and one pile's noise (same_pile_cov). Diagonal from steps."""
-        cov = np.diag(self.variance(effect, strength, theta))
         if self.sur.design_cov is None:
-            return cov
-        shared = self.prediction_cov(theta) + self.same_pile_cov(effect, strength)
-        return cov + shared - np.diag(np.diag(shared))
+            return np.diag(self.variance(effect, strength, theta))
+        own = self.measured_var + self.sur.model_var(effect, strength)[self.rows]
+        # the fit error's diagonal is each row's share of it; one pile's noise has none
+        return np.diag(own) + self.prediction_cov(theta) + self.same_pile_cov(effect, strength)
 
     # the model at the measured rows
     def _design(self, effect, strength):
@@ -770,7 +790,7 @@ class Problem:
         hat = np.trace(Jw @ cov @ Jw.T)
         # the rows' covariance where the fit ended: the gate and the predictions are read there
         noise = self.covariance(effect, strength, theta)
-        return Fit(theta, cov, float(r @ r), float(mask.sum() - hat), effect, strength, np.diag(noise).copy(), noise)
+        return Fit(theta, cov, float(r @ r), float(mask.sum() - hat), effect, strength, noise)
 
     def fit_effect(self, mask: np.ndarray, effect: str) -> tuple[Fit, np.ndarray, np.ndarray]:
         """Profile the effect's strength on its grid: the best fit and the profile (grid,

@@ -116,7 +116,7 @@ class GatePower:
         self.is_range = prob.family == RANGE_TEST
         self.range_dev = np.where(self.is_range, prob.y - prob.sur.y0[prob.rows], 0.0)
         self.z = np.random.default_rng(seed).standard_normal((n_draws, len(prob.rows)))
-        self.same_pile = prob.same_pile_corr()
+        self.same_pile = prob.same_pile_corr
 
     def _theta(self, theta: Mapping[str, float] | None) -> np.ndarray:
         sur = self.prob.sur

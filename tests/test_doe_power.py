@@ -74,7 +74,7 @@ def test_the_readings_of_one_pile_are_drawn_together_as_the_gate_has_them(table)
     gate = GatePower(dataclasses.replace(sur, design_map=None), lab_only, CAL, n_draws=20000)
     rows = list(gate.prob.measured["key"])
     i, j = rows.index("aor.angle"), rows.index("aor.slow")
-    rho = gate.prob.same_pile_corr()[i, j]
+    rho = gate.prob.same_pile_corr[i, j]
     assert rho > 0.7  # the design's residuals see the shared noise
     dev = gate.deviations({})
     var = gate.prob.variance()
