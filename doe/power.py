@@ -25,10 +25,12 @@ The measured ranges are fixed data, not redrawn: how far the material's true par
 their midpoints moves the power (a material at the edge of a range is flagged more easily), so
 the power is for a stated material, by default the surrogate's centre.
 
+Where a design fitted the surrogate, the truth differs from it by the design's fit error
+(Surrogate.fit_cov, at the material's point): the draws carry it, as the gate counts it, so the
+power is over the designs that could have been run, not for the one that was.
+
 What it leaves out: the response bounds (a reading clipped at a rig's limit) and the surrogate's
-interpolation error along the effect's curve, which the gate does not use either; and a design's
-fit error, which the gate counts but the draws do not (here the surrogate is the truth), so with
-a design the power is on the low side.
+interpolation error along the effect's curve, which the gate does not use either.
 """
 from __future__ import annotations
 
@@ -137,11 +139,14 @@ class GatePower:
         signature, model_var = self._signature(effects)
         dtheta = self._theta(theta) - prob.sur.theta0
         mean = signature + np.where(lab, prob.sur.J[prob.rows] @ dtheta, self.range_dev)
-        # the lab rows' noise: measurement and model, the readings of one pile correlated as the
-        # gate has them (Problem.same_pile_corr; independent without a design)
+        # the lab rows' noise as the gate has it (Problem.covariance): measurement and model, the
+        # readings of one pile correlated (Problem.same_pile_corr), and a design's fit error at
+        # the material's point, for the truth is not the surrogate a design estimated (both
+        # zero without a design)
         sd = np.sqrt(prob.measured_var + model_var)[lab]
         model_sd = np.sqrt(model_var)[lab]
-        cov = np.diag(sd**2) + self.same_pile[np.ix_(lab, lab)] * np.outer(model_sd, model_sd)
+        fit_error = prob.prediction_cov(self._theta(theta))[np.ix_(lab, lab)]
+        cov = np.diag(sd**2) + fit_error + self.same_pile[np.ix_(lab, lab)] * np.outer(model_sd, model_sd)
         dev = np.tile(mean, (len(self.z), 1))
         dev[:, lab] += self.z[:, lab] @ np.linalg.cholesky(cov).T
         return dev

@@ -52,6 +52,16 @@ def test_without_an_effect_the_gate_fires_at_its_alpha(surrogate, table):
     assert GatePower(surrogate, table, CAL, n_draws=20000)({})["power"] < 0.01 - 3 * 0.0007
 
 
+def pile_truth(theta, seed):
+    # the synthetic battery with one pile's noise in its angle and its slow angle (sd 2 deg,
+    # correlation 0.9 in every run)
+    y = truth(theta, None, 0.0, seed)
+    n = np.random.default_rng([seed, 7, int(1e6 * sum(theta.values()))]).normal(0, 1, 2)
+    y["aor.angle"] += 2.0 * n[0]
+    y["aor.slow"] += 2.0 * (0.9 * n[0] + np.sqrt(1 - 0.9**2) * n[1])
+    return y
+
+
 def test_the_readings_of_one_pile_are_drawn_together_as_the_gate_has_them(table):
     # a design surrogate whose pile reads its angle and its slow angle with one noise (correlation
     # 0.9 in every run): the power's draws carry that correlation between the two rows (scaled by
@@ -59,13 +69,6 @@ def test_the_readings_of_one_pile_are_drawn_together_as_the_gate_has_them(table)
     # covariance is the draws' own, so its size is alpha exactly. 20,000 draws: the correlation's
     # sd is under 0.007, the rate's 0.0007
     import dataclasses
-
-    def pile_truth(theta, seed):
-        y = truth(theta, None, 0.0, seed)
-        n = np.random.default_rng([seed, 7, int(1e6 * sum(theta.values()))]).normal(0, 1, 2)
-        y["aor.angle"] += 2.0 * n[0]
-        y["aor.slow"] += 2.0 * (0.9 * n[0] + np.sqrt(1 - 0.9**2) * n[1])
-        return y
 
     pts = surrogate_points(PARAMS, [], seeds=(0, 1, 2), design_runs=12)
     sur = build_surrogate(KEYS, PARAMS, [], [pile_truth(p["theta"], p["seed"]) for p in pts], seeds=(0, 1, 2),
@@ -82,6 +85,28 @@ def test_the_readings_of_one_pile_are_drawn_together_as_the_gate_has_them(table)
     expected = rho * np.sqrt(model[i] * model[j] / (var[i] * var[j]))
     assert np.corrcoef(dev[:, i], dev[:, j])[0, 1] == pytest.approx(expected, abs=0.02)
     assert gate({})["power"] == pytest.approx(0.01, abs=3 * 0.0007)
+
+
+def test_the_draws_carry_a_designs_fit_error_as_the_gate_counts_it(table):
+    # with a design, the truth is not the surrogate but differs from it by the fit error of the
+    # design's coefficients: the draws' covariance over the lab rows is the gate's own
+    # (Problem.covariance at the material's point), fit error included. 20,000 draws: a
+    # covariance entry's sd is sqrt((s_ii s_jj + s_ij^2) / n), at most 1% of the variances
+    pts = surrogate_points(PARAMS, [], seeds=(0, 1, 2), design_runs=12)
+    sur = build_surrogate(KEYS, PARAMS, [], [pile_truth(p["theta"], p["seed"]) for p in pts], seeds=(0, 1, 2),
+                          design_runs=12)
+    lab_only = table[table["test"] != "measured_range"]
+    gate = GatePower(sur, lab_only, CAL, n_draws=20000)
+    theta = {p.name: t + 0.5 * p.step for p, t in zip(sur.parameters, sur.theta0)}  # away from the centre
+    theta_v = np.array([theta[p.name] for p in sur.parameters])
+    expected = gate.prob.covariance(theta=theta_v)
+    sd = np.sqrt(np.diag(expected))
+    se = np.sqrt((np.outer(sd**2, sd**2) + expected**2) / 20000)
+    drawn = np.cov(gate.deviations({}, theta).T)
+    assert np.all(np.abs(drawn - expected) < 4 * se)
+    # and the check can tell: without the fit error the gate's covariance is off the draws' somewhere
+    without = expected - gate.prob.prediction_cov(theta_v)
+    assert np.any(np.abs(drawn - without) > 4 * se)
 
 
 @pytest.mark.parametrize("strength", [0.3, 0.6])
