@@ -11,6 +11,7 @@ from typing import Mapping
 
 import numpy as np
 import pandas as pd
+from scipy import stats
 
 from doe.checks import Finding
 from doe.factors import Factor, as_factors
@@ -92,3 +93,20 @@ def steepest_ascent_path(factors, coefficients: Mapping[str, float], fixed: Mapp
             row[n] = float(np.round(v, 12))  # no 0.030000000000000002 in tables and run keys
         rows.append(row)
     return pd.DataFrame(rows, columns=["step"] + names)
+
+
+def path_trend(runs: pd.DataFrame, response: str) -> dict:
+    """The response's straight-line trend along a path (least squares of every pile's `response`
+    on its `step`): slope per step, its standard error, the two-sided p of no trend and the piles
+    used. A path whose trend is not above its piles' own noise steps in a direction the piles do
+    not show, and the step closest to the target is then the noise's choice. Needs piles at three
+    steps or more (nan otherwise)."""
+    if response not in runs.columns or "step" not in runs.columns:
+        raise ValueError(f"path runs need columns 'step' and {response!r}")
+    ok = runs[["step", response]].dropna()
+    out = {"slope": float("nan"), "slope_se": float("nan"), "p": float("nan"), "n": int(len(ok))}
+    if ok["step"].nunique() < 3:
+        return out
+    fit = stats.linregress(ok["step"].to_numpy(float), ok[response].to_numpy(float))
+    out.update(slope=float(fit.slope), slope_se=float(fit.stderr), p=float(fit.pvalue))
+    return out

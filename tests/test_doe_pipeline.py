@@ -191,3 +191,27 @@ def test_a_refit_without_placeholder_runs_recovers_the_planted_effects_they_dist
     assert screening_effects_without(distorted, FACTORS, most, "angle_deg") is None
     aliased = pd.Series(s.runs.index.isin(low_runs[:3]), index=s.runs.index)
     assert screening_effects_without(distorted, FACTORS, aliased, "angle_deg") is None
+
+
+def test_a_paths_trend_is_told_apart_from_its_piles_noise():
+    from scipy import stats
+
+    from doe.ascent import path_trend
+
+    # seven steps, one pile a step, sd 3.7 deg (the mixture rig's): a planted 2 deg a step is
+    # found, a flat path is not. Over 4,000 flat paths the p-value is uniform, so the note fires
+    # where it should (p > 0.05) in 95% of them: binomial sd 0.0034
+    steps = np.arange(1, 8)
+    rng = np.random.default_rng(11)
+    trend = path_trend(pd.DataFrame({"step": steps, "y": 20 + 2.0 * steps + rng.normal(0, 3.7, 7)}), "y")
+    assert trend["p"] < 0.05 and trend["slope"] == pytest.approx(2.0, abs=3 * trend["slope_se"])
+    # the slopes of flat paths spread by sigma / sqrt(sum (step - mean)^2), 3.7 / sqrt(28) here (5%: 4.5
+    # sd of an rms over 4,000)
+    flat = [path_trend(pd.DataFrame({"step": steps, "y": 24 + rng.normal(0, 3.7, 7)}), "y") for _ in range(4000)]
+    assert np.mean([t["p"] > 0.05 for t in flat]) == pytest.approx(0.95, abs=3 * 0.0034)
+    assert np.sqrt(np.mean([t["slope"] ** 2 for t in flat])) == pytest.approx(3.7 / np.sqrt(28), rel=0.05)
+    assert stats.kstest([t["p"] for t in flat], "uniform").pvalue > 0.01
+    # two steps cannot tell a trend from the noise at all
+    assert np.isnan(path_trend(pd.DataFrame({"step": [1, 1, 2], "y": [1.0, 2.0, 3.0]}), "y")["p"])
+    with pytest.raises(ValueError, match="step"):
+        path_trend(pd.DataFrame({"y": [1.0]}), "y")

@@ -36,7 +36,7 @@ from dem.rigs.calibration import (COMPONENTS, PHYSICAL_LIMITS, CalibrationConfig
                                   table_record, unread_piles)
 from dem.rigs.lifting_cylinder import LiftingCylinderGeometry
 from doe.anova import predict
-from doe.ascent import steepest_ascent_path
+from doe.ascent import path_trend, steepest_ascent_path
 from doe.executors import DaskExecutor, ProcessExecutor, SerialExecutor
 from doe.factors import as_factors
 from doe.inverse import Inversion
@@ -204,6 +204,11 @@ def follow_path(config: CalibrationConfig, effects: pd.DataFrame, moving: list[s
     if n > opts["n_steps"]:
         notes.append(f"{what} was extended from {opts['n_steps']} to {n} steps (the target was not bracketed "
                      "in fewer)")
+    trend = path_trend(a.runs, opts["response"])
+    if trend["p"] > opts["alpha"]:
+        notes.append(f"along {what} the response changes by {trend['slope']:+.2f} +- {trend['slope_se']:.2f} a "
+                     f"step (p {trend['p']:.2g}, {trend['n']} piles): no trend above the piles' noise, so the "
+                     "step closest to the target is the noise's choice")
     screened = {f.name: f for f in as_factors(config.factor_table())}
     best_row = a.best.iloc[0]
     outside = [f"{m} = {best_row[m]:g} (screened {screened[m].low:g}-{screened[m].high:g})" for m in coefficients
