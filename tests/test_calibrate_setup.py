@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from app.commands.calibrate import import_results, run_calibration, write_outputs
+from app.commands.calibrate import choose_moving, import_results, moving_note, run_calibration, write_outputs
 from dem.rigs.card_protocol import CardProtocol
 from dem.materials import DEFAULT_MATERIAL_CARD, load_card_table, load_material_card
 from dem.rigs.calibration import (PileSimulator, load_calibration_config, paper_table07, paper_table10_steps,
@@ -465,3 +465,12 @@ def test_screening_piles_too_low_to_read_are_named_and_the_screening_refitted_wi
         assert store.table("floor", "screening_effects_read_piles")["term"].tolist() == read.index.tolist()
         files = write_outputs(out, tmp_path / "out")
         assert (tmp_path / "out" / "tables" / "screening_effects_read_piles.csv").exists(), files
+
+
+def test_moving_factors_named_past_a_quiet_screening_are_noted():
+    effects = pd.DataFrame({"term": ["A", "F", "G"], "t": [1.21, 1.88, 3.1], "p": [0.27, 0.109, 0.02],
+                            "abs_t": [1.21, 1.88, 3.1], "significant": [False, False, True]})
+    assert choose_moving(effects, 3) == ["G"] and moving_note(effects, ["G"], None) is None  # found, not named
+    assert moving_note(effects, ["G"], ["G"]) is None  # named and significant: nothing to say
+    note = moving_note(effects, choose_moving(effects, 3, ["F", "A"]), ["F", "A"])
+    assert "F (t = 1.88, p = 0.109)" in note and "A (t = 1.21, p = 0.27)" in note and "G" not in note

@@ -108,6 +108,20 @@ def choose_moving(effects: pd.DataFrame, max_moving: int, moving: list[str] | No
     return list(sig["term"])[:max_moving]
 
 
+def moving_note(effects: pd.DataFrame, moving: list[str], named: list[str] | None) -> str | None:
+    """A note where the moving factors were named (--moving) and some of them are not significant
+    in the screening: the path then follows the named signs, not a demonstrated effect."""
+    if not named:
+        return None
+    eff = effects.set_index("term")
+    weak = [m for m in moving if not bool(eff.loc[m, "significant"])]
+    if not weak:
+        return None
+    return ("moving factors named, not found: " + ", ".join(f"{m} (t = {float(eff.loc[m, 't']):.2f}, p = "
+                                                            f"{float(eff.loc[m, 'p']):.3g})" for m in weak)
+            + " are not significant in the screening, so the path follows their estimated signs")
+
+
 def widen_region(config: CalibrationConfig, region: pd.DataFrame, held: pd.DataFrame,
                  effects: pd.DataFrame) -> tuple[pd.DataFrame, pd.DataFrame, str]:
     """A response surface needs two factors. Where the path moved one, add the held factor with
@@ -206,7 +220,7 @@ def follow_path(config: CalibrationConfig, effects: pd.DataFrame, moving: list[s
                      "in fewer)")
     trend = path_trend(a.runs, opts["response"])
     if trend["p"] > opts["alpha"]:
-        notes.append(f"along {what} the response changes by {trend['slope']:+.2f} +- {trend['slope_se']:.2f} a "
+        notes.append(f"along {what} the response changes by {trend['slope']:+.2f} +- {trend['slope_se']:.2f} deg a "
                      f"step (p {trend['p']:.2g}, {trend['n']} piles): no trend above the piles' noise, so the "
                      "step closest to the target is the noise's choice")
     screened = {f.name: f for f in as_factors(config.factor_table())}
@@ -402,6 +416,9 @@ def run_calibration(config: CalibrationConfig, store: RunStore, executor=None, c
                   alpha=opts["alpha"], **common)
     y = opts["response"]
     moving = choose_moving(s.effects, opts["max_moving"], opts["moving"])
+    named = moving_note(s.effects, moving, opts["moving"])
+    if named:
+        notes.append(named)
     mean = float(s.runs[y].mean())
     direction = "ascent" if mean < target else "descent"
     notes.append(f"screening mean {mean:.2f} deg vs target {target:g} deg: {direction} along {', '.join(moving)}")
