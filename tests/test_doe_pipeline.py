@@ -4,8 +4,10 @@ the executors agree."""
 import numpy as np
 import pandas as pd
 import pytest
+from scipy import stats
 
 from doe.anova import actual_coefficients
+from doe.ascent import path_trend
 from doe.executors import DaskExecutor, ProcessExecutor, SerialExecutor
 from doe.factors import Factor, factors_table
 from doe.pipeline import calibrate, optimum, refine_verification, response_surface, screening, screening_effects_without
@@ -194,10 +196,6 @@ def test_a_refit_without_placeholder_runs_recovers_the_planted_effects_they_dist
 
 
 def test_a_paths_trend_is_told_apart_from_its_piles_noise():
-    from scipy import stats
-
-    from doe.ascent import path_trend
-
     # seven steps, one pile a step, sd 3.7 deg (the mixture rig's): a planted 2 deg a step is
     # found, a flat path is not. Over 4,000 flat paths the p-value is uniform, so the note fires
     # where it should (p > 0.05) in 95% of them: binomial sd 0.0034
