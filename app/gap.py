@@ -24,7 +24,7 @@ from dem.rigs.calibration import PHYSICAL_LIMITS
 from dem.rigs.twin import (DEFAULT_STRENGTHS, TWIN_RANGES, BatterySimulator, candidate_effects,
                            component_parameters, twin_measurement)
 from doe.diagnosis import (Candidate, Diagnosis, Parameter, Surrogate, build_surrogate, check_design, check_step_seeds,
-                           diagnose, evaluate, point, range_rows, read_measured, surrogate_points)
+                           diagnose, evaluate, key_test, point, range_rows, read_measured, surrogate_points)
 from doe.power import GatePower, calibration_of_power, detectability
 from doe.runstore import RunStore, run_key, utc_now
 
@@ -128,7 +128,7 @@ class GapLab:
                                     force_velocity=self.force_velocity)
         if self.calibration_tests is None:
             self.calibration_tests = tuple(t for t in battery.CALIBRATION_TESTS
-                                           if self.tests is None or t.split(".")[0] in self.tests)
+                                           if self.tests is None or key_test(t) in self.tests)
         self.candidates()  # refuses an unknown effect or strength before any battery run
         check_step_seeds(self.seeds, self.step_seeds)
         if self.design_runs is None:
@@ -422,7 +422,7 @@ def blind_benchmark(lab: GapLab, n_cases: int, seed: int = 0, executor=None, pro
         power = lab.gate_power(measured)(case["effects"], case["theta"])["power"]
         # the size of the gap the effects open: their signatures (the surrogate's DEM runs) on
         # the held-out responses, in sd of a measurement (real replicate and DEM noise together)
-        held = [k for k in real_sd if not (k.split(".")[0] in lab.calibration_tests or k in lab.calibration_tests)]
+        held = [k for k in real_sd if not (key_test(k) in lab.calibration_tests or k in lab.calibration_tests)]
         def size_sd(signature):
             return max((abs(signature[index[k]]) / math.hypot(real_sd[k], sur.noise_sd[index[k]]) for k in held),
                        default=0.0)

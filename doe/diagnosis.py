@@ -74,13 +74,13 @@ from doe.plackett_burman import GENERATOR_ROWS, plackett_burman_matrix
 from doe.runstore import RunStore, run_key, utc_now
 
 RANGE_TEST = "measured_range"
-
-
-def _test_of(key: str) -> str:
-    """The test a "test.response" key belongs to."""
-    return key.split(".", 1)[0]
 TIE_MARGIN = 2.0     # deviance units: "not worth more than a bare mention" (Kass & Raftery 1995)
 PROFILE_CHI2 = 3.841  # 95% profile-likelihood interval of one parameter
+
+
+def key_test(key: str) -> str:
+    """The test a "test.response" key belongs to (a bare test name is its own)."""
+    return key.split(".", 1)[0]
 
 
 # --------------------------------------------------------------------------------------------
@@ -265,7 +265,7 @@ class Surrogate:
         if self.discrepancy_sd is None:
             self.discrepancy_sd = np.zeros(len(self.keys))
         if self.piles is None:
-            self.piles = [_test_of(k) for k in self.keys]
+            self.piles = [key_test(k) for k in self.keys]
 
     @property
     def theta0(self) -> np.ndarray:
@@ -558,7 +558,7 @@ def build_surrogate(keys: Sequence[str], parameters: Sequence[Parameter], candid
     lim = None if bounds is None else np.array([bounds.get(k, (-np.inf, np.inf)) for k in keys], dtype=float)
     sur = Surrogate(keys, list(parameters), y0, J, noise, effects, {c.name: c for c in candidates}, lim,
                     discrepancy_sd=discrepancy, J_se=J_se, design_map=design_map, design_cov=design_cov,
-                    piles=None if piles is None else [piles.get(k, _test_of(k)) for k in keys])
+                    piles=None if piles is None else [piles.get(k, key_test(k)) for k in keys])
     thetas = validation_thetas(parameters, validation)
     if thetas:
         with warnings.catch_warnings():

@@ -137,7 +137,8 @@ class GatePower:
         """(n_draws, n_rows): replicate experiments' measured values less the surrogate's centre."""
         prob, lab = self.prob, ~self.is_range
         signature, model_var = self._signature(effects)
-        dtheta = self._theta(theta) - prob.sur.theta0
+        theta_v = self._theta(theta)
+        dtheta = theta_v - prob.sur.theta0
         mean = signature + np.where(lab, prob.sur.J[prob.rows] @ dtheta, self.range_dev)
         # the lab rows' noise as the gate has it (Problem.covariance): measurement and model, the
         # readings of one pile correlated (Problem.same_pile_corr), and a design's fit error at
@@ -145,7 +146,7 @@ class GatePower:
         # zero without a design)
         sd = np.sqrt(prob.measured_var + model_var)[lab]
         model_sd = np.sqrt(model_var)[lab]
-        fit_error = prob.prediction_cov(self._theta(theta))[np.ix_(lab, lab)]
+        fit_error = prob.prediction_cov(theta_v)[np.ix_(lab, lab)]
         cov = np.diag(sd**2) + fit_error + self.same_pile[np.ix_(lab, lab)] * np.outer(model_sd, model_sd)
         dev = np.tile(mean, (len(self.z), 1))
         dev[:, lab] += self.z[:, lab] @ np.linalg.cholesky(cov).T

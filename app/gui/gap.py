@@ -37,7 +37,8 @@ from app.gui.tables import format_cell, markdown_table
 from dem.effects import EFFECTS
 from dem.materials import DEFAULT_MATERIAL_CARD, PAIR_PARAMETERS, load_card_table, load_material_card
 from doe.diagnosis import (MEASURED_COLUMNS, RANGE_TEST, Candidate, Diagnosis, Parameter, Surrogate,
-                           build_surrogate, check_design, diagnose, range_rows, read_measured, surrogate_points)
+                           build_surrogate, check_design, diagnose, key_test, range_rows, read_measured,
+                           surrogate_points)
 from doe.plackett_burman import GENERATOR_ROWS
 from doe.power import detectability
 
@@ -349,7 +350,7 @@ class GapSession:
 
     def _default_calibration(self, tests: list[str]) -> list[str]:
         try:
-            wanted = {c.split(".")[0] for c in (self.lab().calibration_tests or ())}
+            wanted = {key_test(c) for c in (self.lab().calibration_tests or ())}
         except ValueError:
             wanted = set()
         chosen = [t for t in tests if t in wanted]
