@@ -33,6 +33,8 @@ def nothing_runs(monkeypatch):
      "--truth {tmp}/missing/t.json: the folder {tmp}/missing does not exist"),
     (["calibrate", "--component", "stalk", "--moving", "B,Z", "--store", "{tmp}/s.sqlite"],
      "moving names ['Z'], not among the factors"),
+    (["calibrate", "--component", "stalk", "--config", "{tmp}/chrd.toml", "--store", "{tmp}/s.sqlite"],
+     "response 'chrd_angle_deg' is not a pile angle: choose one of ['angle_of_repose_deg', 'chord_angle_deg'"),
     (["calibrate", "--component", "seed", "--store", "{tmp}/s.sqlite", "--out", "{tmp}/file.txt/out"],
      "cannot use {tmp}/file.txt/out"),
     (["diagnose", "{tmp}/missing.csv"], "cannot use {tmp}/missing.csv: No such file or directory"),
@@ -66,6 +68,7 @@ def nothing_runs(monkeypatch):
 ])
 def test_bad_input_is_refused_with_a_message_before_anything_runs(argv, says, tmp_path, capsys, nothing_runs):
     (tmp_path / "file.txt").write_text("a file where a folder is asked for")
+    (tmp_path / "chrd.toml").write_text('[calibration]\nresponse = "chrd_angle_deg"\n')  # a misspelled reading
     card = DEFAULT_MATERIAL_CARD.read_text(encoding="utf-8")  # calibrated under a protocol that cannot run:
     (tmp_path / "sticky.toml").write_text(card + '\n[calibration]\nrolling = "sticky"\n')  # an unknown model
     (tmp_path / "short.toml").write_text(card + '\n[calibration.geometry]\ncylinder_height_m = 0.05\n')

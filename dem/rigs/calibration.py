@@ -46,8 +46,9 @@ log = logging.getLogger(__name__)
 COMPONENTS = ("seed", "cluster", "stalk", "mixture")
 CONFIG_DIR = ASSETS_DIR / "calibration"
 PAPER_DIR = ASSETS_DIR / "paper"
-RESPONSES = ("angle_of_repose_deg", "angle_sd_deg", "chord_angle_deg", "cone_angle_deg", "sides_read", "pile_height_mm",
-             "toe_radius_mm", "bed_height_mm", "sim_time_s", "wall_time_s", "dt_fraction")
+# The pile readings a calibration can match to a measured angle (pile_responses; dem/measure.py):
+# the flank fit's mean over the sides, the chord from the apex to the toe, and the fitted cone.
+ANGLE_RESPONSES = ("angle_of_repose_deg", "chord_angle_deg", "cone_angle_deg")
 # Physical limits of the pair parameters for the ascent path and the surface region: the engine's
 # own validity bounds (dem.materials), so the path stops where the engine would refuse the value.
 PHYSICAL_LIMITS = {name: tuple(bounds) for name, bounds in _PAIR_BOUNDS.items()}
@@ -697,6 +698,8 @@ def load_calibration_config(component: str, config_path: str | Path | None = Non
         unknown = [m for m in options["moving"] if m not in set(factors["name"])]
         if unknown:
             raise ValueError(f"moving names {unknown}, not among the factors {list(factors['name'])}")
+    if options["response"] not in ANGLE_RESPONSES:  # checked now, not after the screening's piles
+        raise ValueError(f"response {options['response']!r} is not a pile angle: choose one of {list(ANGLE_RESPONSES)}")
     if options["n_steps"] < 2 or options["max_steps"] < options["n_steps"] or options["extend_by"] < 1:
         raise ValueError("need n_steps >= 2, max_steps >= n_steps and extend_by >= 1")
 
