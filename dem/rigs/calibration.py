@@ -307,7 +307,7 @@ def unread_piles(runs: pd.DataFrame, response: str) -> pd.Series:
     chord's height floor (the chord). Such a 0 is a bound (the pile is low), not a measurement."""
     if response == "angle_of_repose_deg" and "sides_read" in runs.columns:
         return pd.to_numeric(runs["sides_read"], errors="coerce").eq(0)
-    if response in ("angle_of_repose_deg", "chord_angle_deg", "cone_angle_deg"):
+    if response in ANGLE_RESPONSES:
         return pd.to_numeric(runs[response], errors="coerce").eq(0.0)
     return pd.Series(False, index=runs.index)  # heights, widths: every pile has one
 
