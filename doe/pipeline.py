@@ -72,8 +72,9 @@ class Calibration:
     screening: Screening
     ascent: Ascent
     surface: ResponseSurface
-    optimum: Inversion
-    verification: Verification
+    optimum: Inversion             # the solution whose point was verified last (`RefinedVerification.final_solution`)
+    verification: Verification     # the last verification round
+    refinement: RefinedVerification
 
 
 def _held_mapping(held) -> dict[str, float]:
@@ -336,9 +337,9 @@ def optimum(coefficients: pd.DataFrame, region: pd.DataFrame, target: float, rul
 def surface_solver(region: pd.DataFrame, target: float, rule: str = "nearest_centre",
                    unreachable: str = "raise") -> Callable[[ResponseSurface], pd.DataFrame]:
     """`solve` for `refine_verification`: a refitted surface's reduced model solved as `optimum`
-    solves it (nothing stored), its chosen point returned."""
+    solves it (nothing stored here; the refinement stores what it uses)."""
     return lambda surface: optimum(surface.reduced_coefficients, region, target, rule=rule,
-                                   unreachable=unreachable).chosen
+                                   unreachable=unreachable)
 
 
 def verification(region: pd.DataFrame, point: pd.DataFrame, simulate: Simulate, target: float,
@@ -386,6 +387,12 @@ class RefinedVerification:
     table: pd.DataFrame            # round, factor values, predicted, mean, sd, n, error, within_tolerance
     notes: list[str]
     refits: list[ResponseSurface]  # the pooled refit that chose each later round's point (rounds 2, 3, ...)
+    solutions: list[Inversion]     # each refit's solution (level set, extent, chosen point), rounds 2, 3, ...
+
+    def final_solution(self, first: Inversion) -> Inversion:
+        """The solution whose chosen point the last round verified: `first` (the surface's own)
+        unless a refit chose it. A calibration's values and their level-set extent come from here."""
+        return self.solutions[-1] if self.solutions else first
 
 
 def refine_verification(surface: ResponseSurface, region: pd.DataFrame, point: pd.DataFrame, simulate: Simulate,
@@ -395,7 +402,7 @@ def refine_verification(surface: ResponseSurface, region: pd.DataFrame, point: p
                         store: RunStore | None = None, executor: Executor | None = None) -> RefinedVerification:
     """Verify `point`; while the verification mean misses `target` by more than `tolerance`, pool
     every verification pile so far with the surface's runs, refit the surface, solve it again with
-    `solve(surface) -> one-row point table` and verify the new point with fresh seeds, for at most
+    `solve(surface) -> Inversion` (`surface_solver`) and verify its chosen point with fresh seeds, for at most
     `max_rounds` rounds after the first.
 
     Why pooling and not a Newton step on the miss: a verification mean carries its seeds' noise
@@ -411,7 +418,7 @@ def refine_verification(surface: ResponseSurface, region: pd.DataFrame, point: p
     names = [f.name for f in as_factors(region)]
     common = dict(held=held, replicates=replicates, response=response, seed=seed, calibration=calibration,
                   store=store, executor=executor)
-    rounds, points, notes, refits = [], [point], [], []
+    rounds, points, notes, refits, solutions = [], [point], [], [], []
     v = verification(region, point, simulate, target, round_number=1, **common)
     rounds.append(v)
     while abs(float(v.summary["error"].iloc[0])) > tolerance and len(rounds) <= max_rounds:
@@ -419,7 +426,8 @@ def refine_verification(surface: ResponseSurface, region: pd.DataFrame, point: p
                            response)
         pooled = pd.concat([surface.runs] + [r.runs for r in rounds], ignore_index=True)
         refit = fit_surface(pooled, region, y, alpha=alpha)
-        new_point = solve(refit)
+        solution = solve(refit)
+        new_point = solution.chosen
         moved = max(abs(float(new_point[n].iloc[0]) - float(points[-1][n].iloc[0])) for n in names)
         notes.append(f"verification round {len(rounds)} missed {target:g} by "
                      f"{float(v.summary['error'].iloc[0]):+.2f} (tolerance {tolerance:g}): refit the surface with "
@@ -431,8 +439,11 @@ def refine_verification(surface: ResponseSurface, region: pd.DataFrame, point: p
             break
         points.append(new_point)
         refits.append(refit)
+        solutions.append(solution)
+        k = len(rounds) + 1
         _store_tables(store, calibration, {
-            f"surface_refit{len(rounds) + 1}_reduced_actual_coefficients": refit.reduced_actual_coefficients})
+            f"surface_refit{k}_reduced_actual_coefficients": refit.reduced_actual_coefficients,
+            f"optimum_refit{k}_level_set": solution.level_set, f"optimum_refit{k}_extent": solution.extent})
         v = verification(region, new_point, simulate, target, round_number=len(rounds) + 1, **common)
         rounds.append(v)
     rows = []
@@ -443,7 +454,8 @@ def refine_verification(surface: ResponseSurface, region: pd.DataFrame, point: p
                      "error": float(vs["error"]), "within_tolerance": bool(abs(vs["error"]) <= tolerance)})
     table = pd.DataFrame(rows)
     _store_tables(store, calibration, {"verification_rounds": table})
-    return RefinedVerification(rounds=rounds, points=points, table=table, notes=notes, refits=refits)
+    return RefinedVerification(rounds=rounds, points=points, table=table, notes=notes, refits=refits,
+                               solutions=solutions)
 
 
 def calibrate(factors, simulate: Simulate, target: float,
@@ -477,4 +489,5 @@ def calibrate(factors, simulate: Simulate, target: float,
         rs, a.region, opt.chosen, simulate, target, surface_solver(a.region, target, rule, unreachable),
         held=a.held, replicates=verification_replicates, tolerance=verification_tolerance,
         max_rounds=refine_rounds, alpha=alpha, **common)
-    return Calibration(screening=s, ascent=a, surface=rs, optimum=opt, verification=refined.rounds[-1])
+    return Calibration(screening=s, ascent=a, surface=rs, optimum=refined.final_solution(opt),
+                       verification=refined.rounds[-1], refinement=refined)

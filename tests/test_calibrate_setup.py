@@ -1,6 +1,7 @@
 """Calibration set-up and the extended path, without DEM: the defaults come from the paper's tables,
 the ascent follows the path past the screening region as far as the target needs, stops at
 physical limits, and values outside the measured ranges of Tables 2-5 are flagged."""
+import json
 import pickle
 from dataclasses import fields
 from pathlib import Path
@@ -322,7 +323,14 @@ def test_a_calibration_resumes_from_its_output_folder_when_its_store_is_gone(tmp
         first = run_calibration(cfg, store, SerialExecutor(), calibration="law", log=_quiet)
         n_piles = store.count()
     assert len(first.refinement.rounds) == 2 and any("pooled" in n for n in first.notes)
-    write_outputs(first, tmp_path / "run")
+    files = write_outputs(first, tmp_path / "run")
+    # round 2 verified the refit's point: the values, and the extent of their level set, are the refit's
+    written = load_card_table(files["card"])["calibration"]
+    assert "surface_refit2" in written["optimum_source"] and "optimum_refit2_extent" in written["tables"]
+    extent = json.loads(Path(files["summary"]).read_text())["extent"]
+    assert {r["factor"] for r in extent} == set(first.surface_region["name"])
+    for r in extent:
+        assert r["actual_min"] - 1e-9 <= first.values[r["factor"]] <= r["actual_max"] + 1e-9
     with RunStore(tmp_path / "fresh.sqlite") as store:
         assert import_results(store, tmp_path / "run", "law") == n_piles
         again = run_calibration(cfg, store, SerialExecutor(), calibration="law", log=_quiet)

@@ -131,14 +131,15 @@ def cubic_law(runs: pd.DataFrame) -> pd.Series:
 
 
 def _solve(region, target):
-    return lambda surface: optimum(surface.reduced_coefficients, region, target).chosen
+    return lambda surface: optimum(surface.reduced_coefficients, region, target)
 
 
 def test_a_missed_verification_is_refined_by_pooling_its_piles_into_the_surface():
     region = factors_table(CUBIC_REGION)
     rs = response_surface(region, cubic_law, executor=SerialExecutor())
     target = 23.0
-    first = optimum(rs.reduced_coefficients, region, target).chosen
+    first_solution = optimum(rs.reduced_coefficients, region, target)
+    first = first_solution.chosen
     out = refine_verification(rs, region, first, cubic_law, target, _solve(region, target), replicates=2,
                               tolerance=0.1, max_rounds=3, executor=SerialExecutor())
     errors = out.table["error"].abs().tolist()
@@ -152,16 +153,27 @@ def test_a_missed_verification_is_refined_by_pooling_its_piles_into_the_surface(
     assert all(not (seeds[i] & seeds[j]) for i in range(len(seeds)) for j in range(i))  # fresh seeds each round
     assert out.table["round"].tolist() == list(range(1, len(out.rounds) + 1))
     assert len(out.notes) >= len(out.rounds) - 1 and "pooled" in out.notes[0]
+    # each later round verified its refit's chosen point, so the values' level set is that refit's:
+    # the final solution is the last refit's, whose level set the first surface's misses entirely
+    assert len(out.solutions) == len(out.rounds) - 1
+    assert all(sol.chosen is pt for sol, pt in zip(out.solutions, out.points[1:]))
+    final = out.final_solution(first_solution)
+    assert final is out.solutions[-1]
+    a_first, a_final = (sol.extent.set_index("factor").loc["a"] for sol in (first_solution, final))
+    assert a_final["actual_min"] > a_first["actual_max"]  # the law needs a larger a than the linear reading
+    assert a_final["actual_min"] <= float(final.chosen["a"].iloc[0]) <= a_final["actual_max"]
 
 
 def test_a_verification_within_tolerance_is_not_refined():
     region = factors_table(REGION)
     law = PolynomialLaw.from_mapping(REGION, PLANTED)
     rs = response_surface(region, law, executor=SerialExecutor())
-    first = optimum(rs.reduced_coefficients, region, 28.5).chosen
+    first_solution = optimum(rs.reduced_coefficients, region, 28.5)
+    first = first_solution.chosen
     out = refine_verification(rs, region, first, law, 28.5, _solve(region, 28.5), replicates=3,
                               tolerance=0.01, max_rounds=2, executor=SerialExecutor())
     assert len(out.rounds) == 1 and out.notes == [] and bool(out.table["within_tolerance"].iloc[0])
+    assert out.solutions == [] and out.final_solution(first_solution) is first_solution
     with pytest.raises(ValueError, match="max_rounds"):
         refine_verification(rs, region, first, law, 28.5, _solve(region, 28.5), max_rounds=-1)
 

@@ -338,9 +338,14 @@ def test_pipeline_session_refines_a_missed_verification():
     rounds = v.table("Verification rounds")
     assert rounds["round"].tolist() == [1, 2] and "pooled" in v.notes[0]
     assert v.table("Verification summary")["mean"].iloc[0] == pytest.approx(rounds["mean"].iloc[1])
+    # the verified values came from the refit, so the view shows the refit's level set beside them
+    refit_extent = v.table("Extent of the refitted surface's level set")
+    for r in refit_extent.itertuples():
+        assert r.actual_min - 1e-9 <= rounds[r.factor].iloc[1] <= r.actual_max + 1e-9
     s.settings.refine_rounds = 0
     s.run_stage("verification")
     assert s.views["verification"].table("Verification rounds") is None
+    assert s.views["verification"].table("Extent of the refitted surface's level set") is None
 
 
 def test_pipeline_session_verifies_the_closest_point_when_the_surface_misses_the_target():

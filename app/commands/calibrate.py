@@ -67,7 +67,8 @@ class CalibrationOutcome:
     screening: Screening
     ascent: Ascent
     surface: ResponseSurface
-    optimum: Inversion
+    optimum: Inversion                # the solution the last round verified: its values, level set, extent
+    surface_optimum: Inversion        # the response surface's own solution (verification round 1)
     verification: Verification        # the last verification round: the calibration's verdict
     refinement: RefinedVerification   # every verification round (one unless the first missed)
     values: dict[str, float]          # every factor: its calibrated (moving) or held value
@@ -498,7 +499,8 @@ def run_calibration(config: CalibrationConfig, store: RunStore, executor=None, c
     store_runs = store.runs(name + "/")
     run_wall = float(store_runs["wall_time_s"].sum()) if "wall_time_s" in store_runs.columns else float("nan")
     out = CalibrationOutcome(
-        name=name, config=config, screening=s, ascent=a, surface=rs, optimum=opt, verification=v,
+        name=name, config=config, screening=s, ascent=a, surface=rs, optimum=refined.final_solution(opt),
+        surface_optimum=opt, verification=v,
         refinement=refined, values=values,
         roles=roles, flags=flags, comparison=comparison, significance=significance,
         screening_read_effects=read_only_effects, direction=direction,
@@ -532,6 +534,7 @@ def summary(outcome: CalibrationOutcome) -> dict:
         "verification_rounds": records(outcome.refinement.table),
         "out_of_measured_range": records(outcome.flags[outcome.flags["flag"]]),
         "flags": records(outcome.flags), "extent": records(outcome.optimum.extent),
+        "extent_source": _solution_source(outcome),
         "significance": records(outcome.significance), "comparison": records(outcome.comparison),
         "second_leg": outcome.second_leg is not None,
         "second_leg_moving": [] if outcome.second_leg is None else list(outcome.second_leg.region["name"]),
@@ -544,8 +547,19 @@ def summary(outcome: CalibrationOutcome) -> dict:
     })
 
 
+def _solution_source(outcome: CalibrationOutcome) -> str:
+    """Which surface's solution gave the calibrated values: the response surface's, or the refit
+    that pooled the missed rounds' piles (whose point the last round verified)."""
+    k = len(outcome.refinement.solutions)
+    if not k:
+        return "the response surface"
+    rounds = "round 1" if k == 1 else f"rounds 1-{k}"
+    return (f"the response surface refitted with the verification piles of {rounds} pooled "
+            f"(surface_refit{k + 1}), whose point round {k + 1} verified")
+
+
 def _stage_tables(outcome: CalibrationOutcome) -> dict[str, pd.DataFrame]:
-    s, a, rs, o, v = outcome.screening, outcome.ascent, outcome.surface, outcome.optimum, outcome.verification
+    s, a, rs, o, v = outcome.screening, outcome.ascent, outcome.surface, outcome.surface_optimum, outcome.verification
     factors = outcome.config.factors.copy()
     factors["step"] = [outcome.config.steps[n] for n in factors["name"]]
     factors["step_source"] = [outcome.config.step_sources[n] for n in factors["name"]]
@@ -556,6 +570,8 @@ def _stage_tables(outcome: CalibrationOutcome) -> dict[str, pd.DataFrame]:
                   for k, r in enumerate(outcome.refinement.rounds, start=1)}
     refinement |= {f"surface_refit{k}_reduced_actual_coefficients": refit.reduced_actual_coefficients
                    for k, refit in enumerate(outcome.refinement.refits, start=2)}
+    refinement |= {f"optimum_refit{k}_extent": solution.extent
+                   for k, solution in enumerate(outcome.refinement.solutions, start=2)}
     read = {} if outcome.screening_read_effects is None else {
         "screening_effects_read_piles": outcome.screening_read_effects}
     return {"factors": factors, "screening_runs": s.runs, "screening_anova": s.anova,
@@ -579,7 +595,8 @@ def card_for(outcome: CalibrationOutcome) -> dict:
     keep = ["factors", "screening_runs", "screening_anova", "screening_effects", "ascent_path", "surface_region",
             "held", "surface_runs", "surface_reduced_anova", "surface_reduced_actual_coefficients", "optimum_extent",
             "verification_runs", "verification_rounds", "flags", "significance"]
-    later_rounds = [f"verification{k}_runs" for k in range(2, len(outcome.refinement.rounds) + 1)]
+    later_rounds = [f"{table}{k}{suffix}" for k in range(2, len(outcome.refinement.rounds) + 1)
+                    for table, suffix in (("verification", "_runs"), ("optimum_refit", "_extent"))]
     vs = outcome.verification.summary.iloc[0]
     calibration = {
         "component": c.component, "name": outcome.name,
@@ -591,6 +608,7 @@ def card_for(outcome: CalibrationOutcome) -> dict:
         "values": dict(outcome.values), "roles": dict(outcome.roles),
         "calibrated_pairs": sorted(set(c.factors["pair"])),
         "predicted_deg": float(vs["predicted"]), "optimum_rule": outcome.optimum.rule,
+        "optimum_source": _solution_source(outcome),
         "verification": {k: float(vs[k]) for k in ("mean", "sd", "n", "band_low", "band_high", "error",
                                                    "relative_error_percent")},
         "out_of_measured_range": [f"{r.pair}.{r.parameter} = {r.value:.4g} ({r.status} {r.measured_low:g}-"
@@ -874,7 +892,8 @@ def _html(outcome: CalibrationOutcome, s: dict, plots: dict[str, str]) -> str:
         "<h2>Response surface</h2>", plots.get("surface", ""), "<h3>Reduced model (ANOVA, Type III)</h3>",
         _table_html(outcome.surface.reduced_anova), _table_html(outcome.surface.reduced_statistics),
         _table_html(outcome.surface.reduced_actual_coefficients), "<h3>Runs</h3>", _table_html(outcome.surface.runs),
-        f"<h2>Optimum ({html.escape(outcome.optimum.rule)})</h2>", _table_html(outcome.optimum.chosen),
+        f"<h2>Optimum ({html.escape(outcome.optimum.rule)})</h2>",
+        f"<p>Solved on {html.escape(_solution_source(outcome))}.</p>", _table_html(outcome.optimum.chosen),
         "<h3>Extent of the target's level set (non-uniqueness)</h3>", _table_html(outcome.optimum.extent),
         "<h2>Verification</h2>", plots.get("verification", ""), plots.get("piles", ""),
         _table_html(outcome.verification.runs),

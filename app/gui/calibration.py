@@ -446,6 +446,8 @@ class PipelineSession:
             v.tables = [("Verification summary", last.summary), ("Verification runs", last.runs)]
             if len(res.rounds) > 1:
                 v.tables.append(("Verification rounds", res.table))
+            if res.solutions:  # the refit chose the verified values, so their non-uniqueness is its level set's
+                v.tables.append(("Extent of the refitted surface's level set", res.solutions[-1].extent))
             v.notes = list(res.notes)
         return v
 
