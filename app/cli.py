@@ -45,7 +45,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return int(args._run(args) or 0)
     except ValueError as err:  # bad input: a message the user can act on, no traceback
-        print(f"reposelab {args.command}: error: {err}", file=sys.stderr)
+        notes = "".join(f"\n  {n}" for n in getattr(err, "__notes__", ()))  # e.g. which runs a stage kept
+        print(f"reposelab {args.command}: error: {err}{notes}", file=sys.stderr)
         return 2
     except OSError as err:  # a file that cannot be read or written: name it
         where = f" {err.filename}" if err.filename else ""

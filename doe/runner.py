@@ -6,7 +6,9 @@ each completed run to the run store and reusing those already there.
 """
 from __future__ import annotations
 
+import traceback
 import zlib
+from dataclasses import dataclass
 from typing import Callable, Sequence
 
 import numpy as np
@@ -50,12 +52,24 @@ def responses_as_dict(result, where: str) -> dict[str, float]:
     return out
 
 
-def evaluate_one(task: tuple) -> tuple[dict, str, str]:
-    """Worker entry point: (simulate, one-row table, label) -> (responses, started, finished)."""
+@dataclass
+class RunFailure:
+    """What `evaluate_one` returns for a run that raised: the error itself (it pickles back from a
+    worker as a raised one would) and its traceback as text, which does not."""
+    error: Exception
+    traceback: str
+
+
+def evaluate_one(task: tuple) -> tuple[dict, str, str] | RunFailure:
+    """Worker entry point: (simulate, one-row table, label) -> (responses, started, finished), or a
+    RunFailure. A failure is returned, not raised, so that the executor keeps handing back the
+    stage's other runs and `run_table` stores each of them before it reports the failure."""
     simulate, row, label = task
     started = utc_now()
-    result = simulate(row)
-    return responses_as_dict(result, label), started, utc_now()
+    try:
+        return responses_as_dict(simulate(row), label), started, utc_now()
+    except Exception as err:
+        return RunFailure(err, traceback.format_exc())
 
 
 def run_table(runs: pd.DataFrame, simulate: Simulate, stage: str, input_columns: Sequence[str],
@@ -85,14 +99,36 @@ def run_table(runs: pd.DataFrame, simulate: Simulate, stage: str, input_columns:
             todo.append(pos)
             one = pd.DataFrame([{**inputs, "seed": int(row["seed"])}])
             tasks.append((simulate, one, f"{stage} run {pos + 1}"))
-    for i, (outputs, started, finished) in executor.map_unordered(evaluate_one, tasks):
+    failed: list[tuple[int, RunFailure]] = []
+    for i, result in executor.map_unordered(evaluate_one, tasks):
         pos = todo[i]
+        if isinstance(result, RunFailure):
+            failed.append((pos, result))
+            continue
+        outputs, started, finished = result
         key, inputs, seed = keys[pos]
         if store is not None:
             store.commit_run(key, stage, inputs, seed, outputs, started, finished)
         results[pos] = outputs
+    if failed:
+        raise _stage_failure(stage, failed, done=sum(r is not None for r in results), total=len(runs),
+                             stored=store is not None)
     out = pd.DataFrame(results, index=runs.index)
     clash = [c for c in out.columns if c in runs.columns]
     if clash:
         raise ValueError(f"simulate returned responses named like input columns {clash}; rename them")
     return pd.concat([runs, out], axis=1)
+
+
+def _stage_failure(stage: str, failed: list[tuple[int, RunFailure]], done: int, total: int,
+                   stored: bool) -> Exception:
+    """The first failed run's own error (its type and message unchanged, so callers still catch
+    what they expect), with notes on which runs failed and what was kept."""
+    pos, first = min(failed, key=lambda f: f[0])
+    err = first.error
+    runs = ", ".join(str(p + 1) for p, _ in sorted(failed, key=lambda f: f[0]))
+    kept = "stored in the run store: a rerun reuses them" if stored else "not stored (no run store)"
+    err.add_note(f"{stage}: run {runs} of {total} failed; {done} finished and are {kept}")
+    if not isinstance(err, ValueError):  # a bug, not bad input: keep where it happened
+        err.add_note(f"run {pos + 1} traceback:\n{first.traceback}")
+    return err

@@ -9,9 +9,10 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from doe.executors import SerialExecutor
+from doe.executors import ProcessExecutor, SerialExecutor
 from doe.factors import Factor
 from doe.pipeline import calibrate
+from doe.runner import run_table
 from doe.runstore import RunStore, run_key
 from doe.synthetic import PolynomialLaw
 
@@ -128,3 +129,33 @@ def test_run_keys_depend_on_stage_inputs_and_seed_only():
 def test_store_refuses_a_missing_folder(tmp_path):
     with pytest.raises(ValueError, match="does not exist"):
         RunStore(tmp_path / "nope" / "runs.sqlite")
+
+
+class FailsAtSeed:
+    """The law, except that the run with `seed` is refused the way a rig refuses bad input."""
+
+    def __init__(self, law, seed):
+        self.law, self.seed = law, seed
+
+    def __call__(self, runs):
+        if int(runs["seed"].iloc[0]) == self.seed:
+            raise ValueError("the particles need 440 mm above 2 mm but the fill region ends at 430 mm")
+        return self.law(runs)
+
+
+@pytest.mark.parametrize("executor", [SerialExecutor, lambda: ProcessExecutor(max_workers=2)],
+                         ids=["serial", "processes"])
+def test_a_failed_run_keeps_the_stages_other_runs_and_says_so(tmp_path, executor):
+    fs, law = make_law()
+    names = [f.name for f in fs]
+    runs = pd.DataFrame([{**{f.name: 0.5 * (f.low + f.high) for f in fs}, "seed": s} for s in range(1, 7)])
+    with RunStore(tmp_path / "store.sqlite") as store:
+        with pytest.raises(ValueError, match="440 mm") as raised:
+            run_table(runs, FailsAtSeed(law, 3), "stage", names, store, executor())
+        # the runs before and after the failed one (in any finishing order) are all in the store
+        assert store.count() == 5
+        assert raised.value.__notes__ == ["stage: run 3 of 6 failed; 5 finished and are stored in the run "
+                                          "store: a rerun reuses them"]
+        counting = Counting(law)
+        out = run_table(runs, counting, "stage", names, store, SerialExecutor())
+        assert counting.calls == 1 and store.count() == 6 and out["angle_deg"].notna().all()
