@@ -71,6 +71,7 @@ import pandas as pd
 from scipy import stats
 
 from doe.plackett_burman import GENERATOR_ROWS, plackett_burman_matrix
+from doe.runner import Guarded, RunFailure, stage_failure
 from doe.runstore import RunStore, run_key, utc_now
 
 RANGE_TEST = "measured_range"
@@ -392,14 +393,21 @@ def evaluate(points: Sequence[dict], simulate: Callable[[dict], dict], store: Ru
         from doe.executors import SerialExecutor
         ex = executor or SerialExecutor()
         started = utc_now()
-        for j, out in ex.map_unordered(simulate, [points[i] for i in todo]):
+        failed = []
+        for j, out in ex.map_unordered(Guarded(simulate), [points[i] for i in todo]):
             i = todo[j]
+            if isinstance(out, RunFailure):
+                failed.append((i, out))
+                continue
             results[i] = dict(out)
             if store is not None:
                 store.commit_run(run_key(stage, _point_inputs(points[i]), points[i]["seed"]), stage,
                                  _point_inputs(points[i]), points[i]["seed"], out, started, utc_now())
             if progress:
                 progress(f"battery run {todo.index(i) + 1}/{len(todo)} done ({points[i]['effect'] or 'baseline'})")
+        if failed:
+            raise stage_failure(stage, failed, done=sum(r is not None for r in results), total=len(points),
+                                stored=store is not None)
     return results  # type: ignore[return-value]
 
 

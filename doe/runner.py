@@ -54,22 +54,35 @@ def responses_as_dict(result, where: str) -> dict[str, float]:
 
 @dataclass
 class RunFailure:
-    """What `evaluate_one` returns for a run that raised: the error itself (it pickles back from a
+    """What a `Guarded` function returns where it raised: the error itself (it pickles back from a
     worker as a raised one would) and its traceback as text, which does not."""
     error: Exception
     traceback: str
 
 
-def evaluate_one(task: tuple) -> tuple[dict, str, str] | RunFailure:
-    """Worker entry point: (simulate, one-row table, label) -> (responses, started, finished), or a
-    RunFailure. A failure is returned, not raised, so that the executor keeps handing back the
-    stage's other runs and `run_table` stores each of them before it reports the failure."""
+@dataclass(frozen=True)
+class Guarded:
+    """`function`, returning a RunFailure where it would raise. A failure is returned, not raised,
+    so that an executor keeps handing back a stage's other runs and the caller stores each of them
+    before it reports the failure. Picklable to a worker wherever `function` is."""
+    function: Callable
+
+    def __call__(self, item):
+        try:
+            return self.function(item)
+        except Exception as err:
+            return RunFailure(err, traceback.format_exc())
+
+
+def _evaluate(task: tuple) -> tuple[dict, str, str]:
     simulate, row, label = task
     started = utc_now()
-    try:
-        return responses_as_dict(simulate(row), label), started, utc_now()
-    except Exception as err:
-        return RunFailure(err, traceback.format_exc())
+    return responses_as_dict(simulate(row), label), started, utc_now()
+
+
+evaluate_one = Guarded(_evaluate)
+"""Worker entry point: (simulate, one-row table, label) -> (responses, started, finished), or a
+RunFailure."""
 
 
 def run_table(runs: pd.DataFrame, simulate: Simulate, stage: str, input_columns: Sequence[str],
@@ -111,8 +124,8 @@ def run_table(runs: pd.DataFrame, simulate: Simulate, stage: str, input_columns:
             store.commit_run(key, stage, inputs, seed, outputs, started, finished)
         results[pos] = outputs
     if failed:
-        raise _stage_failure(stage, failed, done=sum(r is not None for r in results), total=len(runs),
-                             stored=store is not None)
+        raise stage_failure(stage, failed, done=sum(r is not None for r in results), total=len(runs),
+                            stored=store is not None)
     out = pd.DataFrame(results, index=runs.index)
     clash = [c for c in out.columns if c in runs.columns]
     if clash:
@@ -120,7 +133,7 @@ def run_table(runs: pd.DataFrame, simulate: Simulate, stage: str, input_columns:
     return pd.concat([runs, out], axis=1)
 
 
-def _stage_failure(stage: str, failed: list[tuple[int, RunFailure]], done: int, total: int,
+def stage_failure(stage: str, failed: list[tuple[int, RunFailure]], done: int, total: int,
                    stored: bool) -> Exception:
     """The first failed run's own error (its type and message unchanged, so callers still catch
     what they expect), with notes on which runs failed and what was kept."""

@@ -15,8 +15,10 @@ import pytest
 
 from scipy import stats
 
-from doe.diagnosis import (Candidate, EffectCurve, Parameter, build_surrogate, called_label, diagnose,
-                           noisy_measurement, range_rows, read_measured, surrogate_points)
+from doe.diagnosis import (Candidate, EffectCurve, Parameter, build_surrogate, called_label, diagnose, evaluate,
+                           noisy_measurement, point, range_rows, read_measured, surrogate_points)
+from doe.executors import ProcessExecutor, SerialExecutor
+from doe.runstore import RunStore
 
 KEYS = ["incline.slide", "incline.roll", "aor.angle", "aor.slow", "rebound.h1", "rebound.h2", "rebound.h3",
         "free_fall.time", "discharge.rate", "density.rho"]
@@ -633,3 +635,34 @@ def test_the_gate_counts_a_designs_fit_error_and_one_piles_shared_noise():
     # the independent response's variance is 41% short, and the statistic's mean 2.66, not 2
     emp, model, chi2 = emp_model_chi2("steps")
     assert model[1, 1] < 0.75 * emp[1, 1] and chi2 > 2.4
+
+
+class BatteryFailingAtSeed:
+    """The synthetic battery, except that the run with `seed` is refused as a rig refuses bad input;
+    counts its calls (in this process)."""
+
+    def __init__(self, seed):
+        self.seed, self.calls = seed, 0
+
+    def __call__(self, p):
+        self.calls += 1
+        if p["seed"] == self.seed:
+            raise ValueError("the particles need 440 mm above 2 mm but the fill region ends at 430 mm")
+        return truth(p["theta"], p["effect"] or None, p["strength"], p["seed"])
+
+
+@pytest.mark.parametrize("executor", [SerialExecutor, lambda: ProcessExecutor(max_workers=2)],
+                         ids=["serial", "processes"])
+def test_a_failed_battery_run_keeps_the_others_and_says_so(tmp_path, executor):
+    points = [point(TRUE_THETA, s) for s in range(1, 7)]
+    with RunStore(tmp_path / "store.sqlite") as store:
+        with pytest.raises(ValueError, match="440 mm") as raised:
+            evaluate(points, BatteryFailingAtSeed(3), store, "battery", executor())
+        # the runs that finished before and after the failed one (in any order) are all stored
+        assert store.count() == 5
+        assert raised.value.__notes__ == ["battery: run 3 of 6 failed; 5 finished and are stored in the run "
+                                          "store: a rerun reuses them"]
+        again = BatteryFailingAtSeed(None)
+        out = evaluate(points, again, store, "battery", SerialExecutor())
+        assert again.calls == 1 and store.count() == 6
+        assert out[0] == truth(TRUE_THETA, seed=1)
