@@ -201,6 +201,31 @@ def test_the_path_runs_past_the_screening_region_until_it_brackets_the_target(tm
     assert html.count("<svg") >= 4 and "paper_p_table9" in html
 
 
+MIXED = LinearLaw(28.0, {"B": 80.0, "E": -100.0}, noise_sd=0.2)
+
+
+class MixedPile(PileSimulator):
+    def __call__(self, runs):
+        return MIXED(runs)
+
+
+def test_a_descent_logs_each_factors_step_with_the_sign_it_takes(tmp_path):
+    """The centre reads 29 deg, above 27.34: the path descends, B (which raises the angle) down from
+    its high end and E (which lowers it) up from its low one; the log says which way each goes."""
+    from doe.executors import SerialExecutor
+
+    cfg = load_calibration_config("seed")
+    cfg.simulator = MixedPile(**{f.name: getattr(cfg.simulator, f.name) for f in fields(cfg.simulator)})
+    lines = []
+    with RunStore(tmp_path / "s.sqlite") as store:
+        out = run_calibration(cfg, store, SerialExecutor(), calibration="mixed", log=lines.append)
+    assert out.direction == "descent" and out.moving == ["B", "E"]
+    path = out.ascent.path
+    assert path["B"].iloc[0] == 0.09 and path["B"].iloc[1] == pytest.approx(0.07)
+    assert path["E"].iloc[0] == 0.01 and path["E"].iloc[1] == pytest.approx(0.02)
+    assert "descent (ascent): 5 steps along B -0.02, E +0.01" in lines
+
+
 def test_the_path_stops_at_a_physical_limit_and_the_optimum_says_the_target_is_out_of_reach(tmp_path):
     from doe.executors import SerialExecutor
 

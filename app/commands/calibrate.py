@@ -212,7 +212,9 @@ def follow_path(config: CalibrationConfig, effects: pd.DataFrame, moving: list[s
     what = "the path" if stage == "ascent" else "the second leg"
     notes = []
     while True:
-        log(f"{direction} ({stage}): {n} steps along {', '.join(f'{m} {step_sizes[m]:+g}' for m in coefficients)}")
+        way = 1.0 if direction == "ascent" else -1.0  # each factor steps the way its coefficient says
+        log(f"{direction} ({stage}): {n} steps along "
+            + ", ".join(f"{m} {way * np.sign(c) * step_sizes[m]:+g}" for m, c in coefficients.items()))
         a = ascent(fs, effects, config.simulator, target, held=held, step_sizes=step_sizes, n_steps=n, base=base,
                    direction=direction, moving=moving, limits=limits, replicates=opts["replicates"], stage=stage,
                    **common)
