@@ -134,7 +134,7 @@ def run_table(runs: pd.DataFrame, simulate: Simulate, stage: str, input_columns:
 
 
 def stage_failure(stage: str, failed: list[tuple[int, RunFailure]], done: int, total: int,
-                   stored: bool) -> Exception:
+                  stored: bool) -> Exception:
     """The first failed run's own error (its type and message unchanged, so callers still catch
     what they expect), with notes on which runs failed and what was kept."""
     pos, first = min(failed, key=lambda f: f[0])
