@@ -59,6 +59,10 @@ def test_other_components_take_their_levels_from_the_measured_ranges():
     mixture = load_calibration_config("mixture")
     assert mixture.target_deg is None  # the paper measured no mixture angle
     assert set(mixture.factors["pair"]) == {"seed-cluster", "seed-stalk", "cluster-stalk"}
+    # every factor's card value, for the comparison table, whichever order the card names its pair in
+    for pair, parameter in zip(mixture.factors["pair"], mixture.factors["parameter"]):
+        assert np.isfinite(mixture.paper_values[pair][parameter])
+    assert mixture.paper_values["seed-cluster"]["static_friction"] == 0.52  # longgu31.toml [calibrated.seed-cluster]
 
 
 def test_config_file_and_overrides_layer_over_the_defaults(tmp_path):

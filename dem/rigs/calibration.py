@@ -741,7 +741,9 @@ def load_calibration_config(component: str, config_path: str | Path | None = Non
     if target is None:
         notes.append(f"no target angle: {target_source or 'none given'}")
     base = load_material_card(card_path, contact_set)
-    paper_values = {f"{a}-{b}": {p: float(getattr(v, p)) for p in PAIR_PARAMETERS} for (a, b), v in base.pairs.items()}
+    # under either order of the pair's names: a factor may name it "seed-cluster" where the card holds "cluster-seed"
+    paper_values = {f"{x}-{y}": {p: float(getattr(v, p)) for p in PAIR_PARAMETERS}
+                    for (a, b), v in base.pairs.items() for x, y in ((a, b), (b, a))}
     return CalibrationConfig(component=component, factors=factors, steps=steps, step_sources=step_sources,
                              target_deg=target, target_source=target_source, simulator=simulator, options=options,
                              notes=notes, measured_ranges={k: v for k, v in ranges.items()},
