@@ -30,6 +30,13 @@ def check_held_values(factors, fixed: Mapping[str, float]) -> list[Finding]:
     return out
 
 
+def step_signs(coefficients: Mapping[str, float], direction: str) -> dict[str, float]:
+    """+1 or -1 per moving factor: the way it steps to raise ("ascent") or lower ("descent") the
+    response, by its coded first-order coefficient's sign (0 where that is 0)."""
+    flip = 1.0 if direction == "ascent" else -1.0
+    return {n: flip * float(np.sign(float(c))) for n, c in coefficients.items()}
+
+
 def steepest_ascent_path(factors, coefficients: Mapping[str, float], fixed: Mapping[str, float],
                          n_steps: int = 5, step_sizes: Mapping[str, float] | None = None,
                          base: Mapping[str, float] | None = None, direction: str = "ascent") -> pd.DataFrame:
@@ -63,8 +70,7 @@ def steepest_ascent_path(factors, coefficients: Mapping[str, float], fixed: Mapp
     problems = check_held_values(fs, fixed)
     if problems:
         raise ValueError("; ".join(p.message for p in problems))
-    flip = 1.0 if direction == "ascent" else -1.0
-    signs = {n: flip * np.sign(float(coefficients[n])) for n in moving}
+    signs = step_signs(coefficients, direction)
     zero = [n for n in moving if signs[n] == 0]
     if zero:
         raise ValueError(f"factors {zero} have a zero coefficient and no direction; hold them instead")

@@ -335,7 +335,7 @@ def optimum(coefficients: pd.DataFrame, region: pd.DataFrame, target: float, rul
 
 
 def surface_solver(region: pd.DataFrame, target: float, rule: str = "nearest_centre",
-                   unreachable: str = "raise") -> Callable[[ResponseSurface], pd.DataFrame]:
+                   unreachable: str = "raise") -> Callable[[ResponseSurface], Inversion]:
     """`solve` for `refine_verification`: a refitted surface's reduced model solved as `optimum`
     solves it (nothing stored here; the refinement stores what it uses)."""
     return lambda surface: optimum(surface.reduced_coefficients, region, target, rule=rule,

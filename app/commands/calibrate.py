@@ -36,7 +36,7 @@ from dem.rigs.calibration import (COMPONENTS, PHYSICAL_LIMITS, CalibrationConfig
                                   runs_toe_spread, table_record, unread_piles)
 from dem.rigs.lifting_cylinder import SPREAD_FLOOR, LiftingCylinderGeometry
 from doe.anova import predict
-from doe.ascent import path_trend, steepest_ascent_path
+from doe.ascent import path_trend, steepest_ascent_path, step_signs
 from doe.executors import DaskExecutor, ProcessExecutor, SerialExecutor
 from doe.factors import as_factors
 from doe.inverse import Inversion
@@ -212,9 +212,9 @@ def follow_path(config: CalibrationConfig, effects: pd.DataFrame, moving: list[s
     what = "the path" if stage == "ascent" else "the second leg"
     notes = []
     while True:
-        way = 1.0 if direction == "ascent" else -1.0  # each factor steps the way its coefficient says
+        signs = step_signs(coefficients, direction)
         log(f"{direction} ({stage}): {n} steps along "
-            + ", ".join(f"{m} {way * np.sign(c) * step_sizes[m]:+g}" for m, c in coefficients.items()))
+            + ", ".join(f"{m} {signs[m] * step_sizes[m]:+g}" for m in coefficients))
         a = ascent(fs, effects, config.simulator, target, held=held, step_sizes=step_sizes, n_steps=n, base=base,
                    direction=direction, moving=moving, limits=limits, replicates=opts["replicates"], stage=stage,
                    **common)
