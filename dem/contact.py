@@ -147,6 +147,13 @@ class ContactModel:
     def force_prediction(self) -> float:
         return FORCE_VELOCITIES[self.force_velocity]
 
+    @property
+    def history_width(self) -> int:
+        """Columns of history a contact keeps: the tangential spring (0:3), then the EPSD rolling
+        spring moment (3:6) under "epsd" only. The other models keep no rolling history, and a
+        contact's history is read and written every step: unused columns are memory traffic."""
+        return 6 if self.rolling == "epsd" else 3
+
 
 def build_pair_table(materials: MaterialSet, model: ContactModel) -> np.ndarray:
     """table[i, j, column] for every pair of materials (walls included), symmetric in i, j.

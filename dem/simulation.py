@@ -39,7 +39,6 @@ from dem.state import State
 from dem.timestep import check_timestep, clump_step_ratio, critical_rayleigh_time, rayleigh_time
 from dem.walls import WallSet
 
-HIST_WIDTH = 6
 SERIAL_BELOW = 1500  # spheres: below this a step is too short for starting threads to pay (a chosen bound)
 
 
@@ -127,13 +126,32 @@ class Simulation:
         self.divergence_check_every = int(divergence_check_every)
         self.step_count = 0
         self.time = 0.0
-        self.wall_hist = np.zeros((state.n * max(len(self.walls), 1), HIST_WIDTH))
+        self.wall_hist = np.zeros((state.n * max(len(self.walls), 1), self._hist_width))
         self._observers: list[_Observer] = []
         self.nlist: NeighbourList | None = None
         self._x_ref = None
         self._body_volumes_m3 = body_volumes_m3
         self._set_body_drag()
         self._rebuild()
+
+    @property
+    def model(self) -> ContactModel:
+        return self._model
+
+    @model.setter
+    def model(self, model: ContactModel) -> None:
+        """A model may be swapped between steps (the kernels read it every step). One that keeps
+        more contact history than the arrays hold (ContactModel.history_width) widens them with
+        zero columns: its rolling springs start unloaded, as a new contact's do."""
+        self._model = model
+        if model.history_width > getattr(self, "_hist_width", 0):
+            self._hist_width = model.history_width
+            if getattr(self, "nlist", None) is not None:
+                self.wall_hist = _with_width(self.wall_hist, self._hist_width)
+                self.nlist.hist = _with_width(self.nlist.hist, self._hist_width)
+                if getattr(self, "_mesh_cand", None) is not None:
+                    start, tri, hist = self._mesh_cand
+                    self._mesh_cand = (start, tri, _with_width(hist, self._hist_width))
 
     # ---- set-up checks -------------------------------------------------------------------
     def _materials_present(self) -> tuple[list[int], list[int]]:
@@ -227,15 +245,17 @@ class Simulation:
         order, cell_start = sort_by_cell(s.x, lo, dims, h)
         old = self.nlist
         s.permute(order)
-        self.wall_hist = np.ascontiguousarray(self.wall_hist.reshape(s.n, nw, HIST_WIDTH)[order].reshape(-1, HIST_WIDTH))
+        width = self._hist_width  # (a loaded or restored array may have another width)
+        self.wall_hist = _with_width(self.wall_hist.reshape(s.n, nw, -1)[order].reshape(s.n * nw, -1), width)
         start, partner = build_half_list(s.x, s.radius, s.ids, s.body, lo, dims, h, cell_start, self.skin)
         self._body_start, self._body_rows = body_rows_csr(s.body, self.bodies.n)
         self._rebuild_mesh_candidates(old)
         rev_start, rev_k = build_reverse(s.n, start, partner)
         m = partner.shape[0]
-        hist = np.zeros((m, HIST_WIDTH))
+        hist = np.zeros((m, width))
         if old is not None:
-            match_history(s.ids, start, s.ids[partner], old.ids, old.start, old.ids[old.partner], old.hist, hist)
+            match_history(s.ids, start, s.ids[partner], old.ids, old.start, old.ids[old.partner],
+                          _with_width(old.hist, width), hist)
         nl = NeighbourList(start, partner, rev_start, rev_k, hist, s.ids.copy(), builds=(old.builds + 1 if old else 1))
         if old is not None and old.out_tj is not None and old.out_f.shape[0] >= m:  # (a loaded list has none)
             nl.out_f, nl.out_tj, nl.out_c, nl.touching = old.out_f, old.out_tj, old.out_c, old.touching
@@ -271,10 +291,11 @@ class Simulation:
             self._mesh_out = (np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0))
             return
         start, tri = build_candidates(s.x, s.radius, wl.tri, self.skin)
-        hist = np.zeros((tri.shape[0], HIST_WIDTH))
+        hist = np.zeros((tri.shape[0], self._hist_width))
         previous = getattr(self, "_mesh_cand", None)
         if previous is not None and old is not None:
-            match_history(s.ids, start, tri, old.ids, previous[0], previous[1], previous[2], hist)
+            match_history(s.ids, start, tri, old.ids, previous[0], previous[1], _with_width(previous[2], hist.shape[1]),
+                          hist)
         self._mesh_cand = (start, tri, hist)
         self._mesh_out = (np.zeros((s.n, 3)), np.zeros((s.n, 3)), np.zeros(s.n))
         wl.mesh_travel = 0.0
@@ -291,7 +312,7 @@ class Simulation:
         if order.shape != (n,) or not np.array_equal(np.sort(order), np.arange(n)):
             raise ValueError(f"order must be a permutation of 0..{n - 1}")
         nw = max(len(self.walls), 1)
-        self.wall_hist = np.ascontiguousarray(self.wall_hist.reshape(n, nw, HIST_WIDTH)[order].reshape(-1, HIST_WIDTH))
+        self.wall_hist = np.ascontiguousarray(self.wall_hist.reshape(n, nw, -1)[order].reshape(n * nw, -1))
         self.state.permute(order)
         self._rebuild()
 
@@ -509,6 +530,17 @@ def threads_for(threads: int | None):
         yield
     finally:
         set_threads(before)
+
+
+def _with_width(hist: np.ndarray, width: int) -> np.ndarray:
+    """History with `width` columns: zero columns added on the right, or trailing ones dropped
+    (those a narrower model never reads), C-contiguous."""
+    if hist.shape[1] == width:
+        return np.ascontiguousarray(hist)
+    out = np.zeros((hist.shape[0], width))
+    keep = min(width, hist.shape[1])
+    out[:, :keep] = hist[:, :keep]
+    return out
 
 
 def _check_locked(state: State) -> None:

@@ -44,7 +44,7 @@ def pair_forces(x, vp, wp, radius, mass, moment, material, locked, nb_start, nb_
             if d2 >= rsum * rsum or d2 == 0.0 or (fixed_i and locked[j] == 2):
                 if touching[k]:  # the contact just ended: its history goes
                     touching[k] = 0
-                    for c in range(6):
+                    for c in range(hist.shape[1]):
                         hist[k, c] = 0.0
                 continue
             touching[k] = 1
@@ -214,7 +214,7 @@ def gather_walls_kick(x, v, w, vp, wp, f, t, radius, mass, moment, material, loc
             if delta <= 0.0:
                 if wall_touching[hk]:  # the contact just ended: its history goes
                     wall_touching[hk] = 0
-                    for c in range(6):
+                    for c in range(wall_hist.shape[1]):
                         wall_hist[hk, c] = 0.0
                 continue
             wall_touching[hk] = 1

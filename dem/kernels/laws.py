@@ -4,7 +4,8 @@
 rolling. The normal n points from partner j to particle i; (vx, vy, vz) is the velocity of
 i's contact point relative to j's; ir_i, ir_j are I + m R^2 of each side about the contact
 point (a negative one marks a wall or a fixed sphere, of infinite inertia). History per contact:
-hist[k, 0:3] the tangential spring (m), hist[k, 3:6] the EPSD rolling spring moment (N m).
+hist[k, 0:3] the tangential spring (m), hist[k, 3:6] the EPSD rolling spring moment (N m), columns
+that only "epsd" keeps (ContactModel.history_width).
 The viscoelastic and cohesive terms are table columns that are 0 when off, so they cost a
 multiply-add each and no history.
 

@@ -113,7 +113,7 @@ def mesh_forces(x, vp, wp, radius, mass, moment, material, start, tri_idx, hist,
                 dist = math.sqrt(ex * ex + ey * ey + ez * ez)
                 delta = radius[i] - dist
                 if delta <= 0.0 or dist == 0.0:
-                    for c in range(6):
+                    for c in range(hist.shape[1]):
                         hist[k, c] = 0.0
                     continue
                 nx, ny, nz = ex / dist, ey / dist, ez / dist
@@ -122,7 +122,7 @@ def mesh_forces(x, vp, wp, radius, mass, moment, material, start, tri_idx, hist,
                     if taken[a, 0] * nx + taken[a, 1] * ny + taken[a, 2] * nz > _SAME_DIRECTION:
                         duplicate = True
                 if duplicate or n_taken == MAX_MESH_CONTACTS:
-                    for c in range(6):
+                    for c in range(hist.shape[1]):
                         hist[k, c] = 0.0
                     continue
                 taken[n_taken, 0], taken[n_taken, 1], taken[n_taken, 2] = nx, ny, nz

@@ -5,6 +5,10 @@ are not: the list is rebuilt after a spatial sort). The list is CSR: partners of
 nb_j[nb_start[i]:nb_start[i+1]]. The reverse CSR (rev_start, rev_k) gives, for each
 particle, the list entries where it is the partner, so forces are gathered per particle
 without any two threads writing the same element.
+
+The per-entry arrays nb_j and rev_k are int32: half the bytes a step streams through them. They
+index up to 2**31 - 1 entries (build_half_list refuses more), which would take about 190 GB of
+history and step buffers (89 bytes an entry); the row pointers (nb_start, rev_start) stay int64.
 """
 from __future__ import annotations
 
@@ -105,7 +109,9 @@ def build_half_list(x, radius, ids, body, lo, dims, h, cell_start, skin):
     nb_start = np.zeros(n + 1, dtype=np.int64)
     for i in range(n):
         nb_start[i + 1] = nb_start[i] + counts[i]
-    nb_j = np.empty(nb_start[n], dtype=np.int64)
+    if nb_start[n] > 2**31 - 1:
+        raise ValueError("the neighbour list would hold more than 2**31 - 1 pairs (int32 entries): fewer particles")
+    nb_j = np.empty(nb_start[n], dtype=np.int32)
     _pair_pass(x, radius, ids, body, lo, dims, h, cell_start, skin, nb_start, nb_j, False)
     return nb_start, nb_j
 
@@ -119,7 +125,7 @@ def build_reverse(n, nb_start, nb_j):
     for i in range(n):
         rev_start[i + 1] += rev_start[i]
     fill = rev_start[:-1].copy()
-    rev_k = np.empty(nb_j.shape[0], dtype=np.int64)
+    rev_k = np.empty(nb_j.shape[0], dtype=np.int32)
     for i in range(n):
         for k in range(nb_start[i], nb_start[i + 1]):
             j = nb_j[k]
