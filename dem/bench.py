@@ -72,6 +72,69 @@ def bench_pile(materials: MaterialSet, n: int, steps: int, threads: int | None, 
     return _time_settled(Simulation(state, materials, model, walls=walls), settle_steps, steps, threads, t0)
 
 
+@dataclass
+class FlatResult:
+    """Cost per particle-step against the pile's size, the sizes timed in turn within each round."""
+    sizes: list[int]
+    threads: int
+    rounds: int
+    chunk_particle_steps: int
+    per_size: list[dict]
+    largest_over_smallest: float
+    rolling_model: str
+    compile_and_settle_s: float
+
+    def to_json(self) -> dict:
+        return asdict(self)
+
+
+def bench_flat(materials: MaterialSet, sizes, threads: int | None, radius_m: float, model: ContactModel = ContactModel(),
+               rounds: int = 9, chunk_particle_steps: int = 2_000_000, settle_steps: int = 500) -> FlatResult:
+    """How flat the cost per particle-step is from the smallest dense pile to the largest.
+
+    Every size is built and settled first; then each round times one chunk of about
+    chunk_particle_steps particle-steps at every size, in turn (forward in even rounds, backward
+    in odd ones). A size's cost ratio is its cost per particle-step over the smallest size's in
+    the same round, and the median over the rounds is reported: a shared or throttled VM whose
+    speed drifts by tens of percent from one minute to the next slows neighbouring chunks alike,
+    so the ratio holds where separate runs of each size do not."""
+    sizes = sorted(int(n) for n in sizes)
+    if len(sizes) < 2 or len(set(sizes)) != len(sizes) or sizes[0] < 8:
+        raise ValueError(f"sizes {sizes}: give two or more different pile sizes of at least 8 spheres")
+    if rounds < 1 or chunk_particle_steps < 1:
+        raise ValueError(f"rounds ({rounds}) and chunk_particle_steps ({chunk_particle_steps}) must be at least 1")
+    threads = set_threads(threads)
+    t0 = time.perf_counter()
+    sims = []
+    for n in sizes:
+        state, walls = dense_pile(materials, n, radius_m)
+        sim = Simulation(state, materials, model, walls=walls)
+        sim.run(settle_steps)
+        sims.append(sim)
+    setup = time.perf_counter() - t0
+    steps = [max(1, round(chunk_particle_steps / n)) for n in sizes]
+    cost = np.empty((rounds, len(sizes)))  # s per particle-step
+    for r in range(rounds):
+        turn = range(len(sizes)) if r % 2 == 0 else range(len(sizes) - 1, -1, -1)
+        for k in turn:
+            start = time.perf_counter()
+            sims[k].run(steps[k])
+            cost[r, k] = (time.perf_counter() - start) / (sizes[k] * steps[k])
+    ratio = cost / cost[:, :1]
+    per_size = []
+    for k, (n, sim) in enumerate(zip(sizes, sims)):
+        touching = float(np.count_nonzero(sim.nlist.touching[: sim.nlist.partner.shape[0]]))
+        q1, med, q3 = np.percentile(ratio[:, k], [25, 50, 75])
+        per_size.append({"n": n, "steps_per_chunk": steps[k], "contacts_per_particle": 2.0 * touching / n,
+                         "particle_steps_per_s_median": float(np.median(1.0 / cost[:, k])),
+                         "particle_steps_per_s_best": float(np.max(1.0 / cost[:, k])),
+                         "cost_ratio_median": float(med), "cost_ratio_quartiles": [float(q1), float(q3)],
+                         "cost_s_per_particle_step": cost[:, k].tolist()})
+    return FlatResult(sizes=sizes, threads=threads, rounds=rounds, chunk_particle_steps=int(chunk_particle_steps),
+                      per_size=per_size, largest_over_smallest=per_size[-1]["cost_ratio_median"],
+                      rolling_model=model.rolling, compile_and_settle_s=setup)
+
+
 def bench_clumps(materials: MaterialSet, n_spheres: int, steps: int, threads: int | None, template,
                  component: str = "cluster", model: ContactModel = ContactModel(), settle_steps: int = 20000,
                  seed: int = 0) -> BenchResult:

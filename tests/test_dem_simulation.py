@@ -130,3 +130,61 @@ def test_a_moving_wall_reaches_a_sphere_at_rest(longgu31, wall):
     sim.run(int(1.5 * (gap - R) / v / sim.dt) + 2000)
     e = longgu31.pair("seed", "steel").restitution
     assert sim.state.v[0, axis] == pytest.approx((1.0 + e) * v, rel=0.02)
+
+
+def test_contact_history_is_as_wide_as_the_rolling_model_needs(longgu31):
+    walls = [Plane([0, 0, 0], [0, 0, 1])]
+    for rolling, width in (("off", 3), ("edem", 3), ("edem-hold", 3), ("relative", 3), ("epsd", 6)):
+        model = ContactModel(rolling=rolling)
+        sim = Simulation(_column(longgu31), longgu31, model, walls=walls)
+        assert model.history_width == width
+        assert sim.nlist.hist.shape[1] == sim.wall_hist.shape[1] == width
+
+
+def test_a_model_that_needs_more_history_widens_it_and_keeps_the_springs(longgu31):
+    # switched from edem to epsd between runs (results/seed-protocol-2026-12-21/creep_trace.py
+    # does): the rolling-spring columns come in at zero beside the tangential springs, which
+    # carry over; epsd then loads them. Without the widening its kernels would write past a row.
+    from dem.bench import dense_pile
+
+    state, walls = dense_pile(longgu31, 200, R)  # a box of spheres in contact from the start
+    sim = Simulation(state, longgu31, ContactModel(), walls=walls)
+    sim.run(500)
+    pairs, wall = sim.nlist.hist.copy(), sim.wall_hist.copy()
+    assert pairs.shape[1] == 3 and np.any(pairs != 0) and np.any(wall != 0)  # springs in use
+    sim.model = ContactModel(rolling="epsd")
+    assert sim.nlist.hist.shape[1] == sim.wall_hist.shape[1] == 6
+    assert np.array_equal(sim.nlist.hist[:, :3], pairs) and not sim.nlist.hist[:, 3:].any()
+    assert np.array_equal(sim.wall_hist[:, :3], wall) and not sim.wall_hist[:, 3:].any()
+    sim.run(500)
+    assert np.any(sim.nlist.hist[:, 3:] != 0) and np.any(sim.wall_hist[:, 3:] != 0)
+    sim.model = ContactModel()  # a narrower model leaves the columns (epsd again finds its springs)
+    assert sim.nlist.hist.shape[1] == 6
+
+
+def test_a_saved_history_of_another_width_loads_into_the_model(longgu31, tmp_path):
+    # files saved before history took its model's width hold 6 columns: an edem simulation
+    # loads one and goes on bit for bit as from its own 3-column file; an epsd one loads a
+    # 3-column file at its own width
+    walls = [Plane([0, 0, 0], [0, 0, 1])]
+    a = Simulation(_column(longgu31), longgu31, ContactModel(), walls=walls)
+    a.run(3000)
+    a.save(tmp_path / "narrow.npz")
+    data = dict(np.load(tmp_path / "narrow.npz"))
+    assert data["nl_hist"].shape[1] == data["wall_hist"].shape[1] == 3
+    for key in ("nl_hist", "wall_hist"):
+        data[key] = np.hstack([data[key], np.zeros_like(data[key])])
+    np.savez(tmp_path / "wide.npz", **data)
+    paths = []
+    for name in ("narrow", "wide"):
+        b = Simulation(_column(longgu31, seed=5), longgu31, ContactModel(), walls=walls)
+        b.load(tmp_path / f"{name}.npz")
+        assert b.nlist.hist.shape[1] == b.wall_hist.shape[1] == 3
+        b.run(1000)
+        paths.append(by_id(b.state, b.state.x))
+    assert np.array_equal(paths[0], paths[1])
+    c = Simulation(_column(longgu31, seed=5), longgu31, ContactModel(rolling="epsd"), walls=walls)
+    c.load(tmp_path / "narrow.npz")
+    assert c.nlist.hist.shape[1] == c.wall_hist.shape[1] == 6
+    c.run(200)
+    assert np.all(np.isfinite(c.state.x))

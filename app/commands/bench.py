@@ -6,20 +6,25 @@ import json
 import time
 
 from app.commands.pile import add_material_arguments, contact_model_from_args, materials_from_args, seed_radius_m
-from dem.bench import bench_clumps, bench_pile
+from dem.bench import bench_clumps, bench_flat, bench_pile
 from dem.rigs.lifting_cylinder import LiftingCylinderTest
 from dem.simulation import set_threads
 
 NAME = "bench"
-HELP = ("measure engine speed: `bench pile` (dense settled pile), `bench aor` (whole lifting-cylinder test), "
-        "`bench gui` (the engine with and without the lab), `bench diagnose` (the blind gap diagnosis)")
+HELP = ("measure engine speed: `bench pile` (dense settled pile), `bench flat` (its cost per particle-step "
+        "against its size), `bench aor` (whole lifting-cylinder test), `bench gui` (the engine with and without "
+        "the lab), `bench diagnose` (the blind gap diagnosis)")
 DEFAULT_N = {"pile": 20000, "aor": 20000, "gui": 2000}
 DEFAULT_STEPS = {"pile": 2000, "gui": 10000}
+DEFAULT_ROUNDS = {"gui": 3, "flat": 9}
+DEFAULT_SIZES = "2000,20000,200000"
 
 
 def add_arguments(parser) -> None:
-    parser.add_argument("what", choices=["pile", "aor", "gui", "diagnose"],
-                        help="pile: dense settled pile; aor: the whole angle-of-repose test; gui: steps/s of "
+    parser.add_argument("what", choices=["pile", "flat", "aor", "gui", "diagnose"],
+                        help="pile: dense settled pile; flat: the dense pile's cost per particle-step at "
+                             "each of --sizes, relative to the smallest, the sizes timed in turn in each "
+                             "round; aor: the whole angle-of-repose test; gui: steps/s of "
                              "one pile run bare, in the runner, in the lab streaming (app.gui.overhead); "
                              "diagnose: the blind gap-diagnosis benchmark (twins of every effect, null and "
                              "out-of-library cases)")
@@ -42,7 +47,11 @@ def add_arguments(parser) -> None:
     parser.add_argument("--n", type=int, default=None, help="number of spheres (default 20000; gui: 2000)")
     parser.add_argument("--steps", type=int, default=None, help="timed steps (pile: 2000; gui: 10000, "
                         "counted from step 2000)")
-    parser.add_argument("--rounds", type=int, default=3, help="gui: interleaved rounds (the median is reported)")
+    parser.add_argument("--rounds", type=int, default=None,
+                        help="gui (3), flat (9): interleaved rounds (the median is reported)")
+    parser.add_argument("--sizes", default=DEFAULT_SIZES, help=f"flat: pile sizes, comma-separated ({DEFAULT_SIZES})")
+    parser.add_argument("--chunk", type=int, default=2_000_000,
+                        help="flat: particle-steps in each timed chunk (2,000,000: 10 steps of 200,000 spheres)")
     parser.add_argument("--browser", action="store_true", help="gui: also with headless Chromium rendering it")
     parser.add_argument("--threads", type=int, default=None, help="numba threads (default: all cores)")
     parser.add_argument("--seed", type=int, default=0)
@@ -55,6 +64,9 @@ def add_arguments(parser) -> None:
 def run(args) -> int:
     if args.what == "diagnose":
         return _bench_diagnose(args)
+    args.rounds = args.rounds if args.rounds is not None else DEFAULT_ROUNDS.get(args.what, 1)
+    if args.what == "flat":
+        return _bench_flat(args)
     args.n = args.n if args.n is not None else DEFAULT_N[args.what]
     args.steps = args.steps if args.steps is not None else DEFAULT_STEPS.get(args.what)
     if args.what == "gui":
@@ -89,6 +101,26 @@ def run(args) -> int:
         print(json.dumps(out, indent=2))
     else:
         print(", ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in out.items()))
+    return 0
+
+
+def _bench_flat(args) -> int:
+    try:
+        sizes = [int(v) for v in args.sizes.split(",") if v.strip()]
+    except ValueError:
+        raise ValueError(f"--sizes {args.sizes!r}: give whole numbers of spheres, comma-separated, e.g. "
+                         f"{DEFAULT_SIZES}") from None
+    out = bench_flat(materials_from_args(args), sizes, args.threads, seed_radius_m(args.material),
+                     contact_model_from_args(args), rounds=args.rounds, chunk_particle_steps=args.chunk).to_json()
+    if args.json:
+        print(json.dumps(out, indent=2))
+        return 0
+    for row in out["per_size"]:
+        q1, q3 = row["cost_ratio_quartiles"]
+        print(f"n={row['n']}: {row['particle_steps_per_s_median'] / 1e6:.2f} M particle-steps/s (median; best "
+              f"{row['particle_steps_per_s_best'] / 1e6:.2f} M), cost per particle-step {row['cost_ratio_median']:.3f}x "
+              f"the smallest's (quartiles {q1:.3f}-{q3:.3f}), {row['contacts_per_particle']:.2f} contacts a particle")
+    print(f"threads={out['threads']}, rounds={out['rounds']}, largest/smallest={out['largest_over_smallest']:.3f}")
     return 0
 
 
