@@ -94,10 +94,12 @@ def bench_flat(materials: MaterialSet, sizes, threads: int | None, radius_m: flo
 
     Every size is built and settled first; then each round times one chunk of about
     chunk_particle_steps particle-steps at every size, in turn (forward in even rounds, backward
-    in odd ones). A size's cost ratio is its cost per particle-step over the smallest size's in
-    the same round, and the median over the rounds is reported: a shared or throttled VM whose
-    speed drifts by tens of percent from one minute to the next slows neighbouring chunks alike,
-    so the ratio holds where separate runs of each size do not."""
+    in odd ones), stepping bare: a long run adds a rollback snapshot and a divergence check every
+    divergence_check_every steps, 0.15% of a 200,000-sphere pile's time, but once a chunk they
+    would be 6% of a 10-step one. A size's cost ratio is its cost per particle-step over the
+    smallest size's in the same round, and the median over the rounds is reported: a shared or
+    throttled VM whose speed drifts by tens of percent from one minute to the next slows
+    neighbouring chunks alike, so the ratio holds where separate runs of each size do not."""
     sizes = sorted(int(n) for n in sizes)
     if len(sizes) < 2 or len(set(sizes)) != len(sizes) or sizes[0] < 8:
         raise ValueError(f"sizes {sizes}: give two or more different pile sizes of at least 8 spheres")
@@ -118,7 +120,8 @@ def bench_flat(materials: MaterialSet, sizes, threads: int | None, radius_m: flo
         turn = range(len(sizes)) if r % 2 == 0 else range(len(sizes) - 1, -1, -1)
         for k in turn:
             start = time.perf_counter()
-            sims[k].run(steps[k])
+            for _ in range(steps[k]):
+                sims[k].step()  # not run(): its rollback snapshot (11 ms at 200,000) would weigh on short chunks
             cost[r, k] = (time.perf_counter() - start) / (sizes[k] * steps[k])
     ratio = cost / cost[:, :1]
     per_size = []
