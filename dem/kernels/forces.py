@@ -17,7 +17,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from dem.kernels.laws import ROLL_EDEM, ROLL_EDEM_HOLD, contact_law, wall_contact_law
+from dem.kernels.laws import ROLL_EDEM, ROLL_EDEM_HOLD, ROLL_EPSD, contact_law, wall_contact_law
 
 WALL_PLANE, WALL_CYLINDER = 0, 1
 # wall geometry row: plane    -> point (0:3), unit normal (3:6)
@@ -55,8 +55,10 @@ def pair_forces(x, vp, wp, radius, mass, moment, material, locked, nb_start, nb_
             a_i = radius[i] - 0.5 * delta
             a_j = radius[j] - 0.5 * delta
             r_star = radius[i] * radius[j] / rsum
-            ir_i = moment[i] + mass[i] * a_i * a_i
-            ir_j = moment[j] + mass[j] * a_j * a_j
+            ir_i = ir_j = 0.0  # only the EPSD damping reads them: not worth moment[j]'s load elsewhere
+            if rolling == ROLL_EPSD:
+                ir_i = moment[i] + mass[i] * a_i * a_i
+                ir_j = moment[j] + mass[j] * a_j * a_j
             if locked[j] == 2:  # a fixed partner has infinite mass and inertia, like a wall
                 m_star = mass[i]
                 ir_j = -1.0
