@@ -71,8 +71,8 @@ import pandas as pd
 from scipy import stats
 
 from doe.plackett_burman import GENERATOR_ROWS, plackett_burman_matrix
-from doe.runner import Guarded, RunFailure, stage_failure
-from doe.runstore import RunStore, run_key, utc_now
+from doe.runner import Guarded, RunFailure, Timed, stage_failure
+from doe.runstore import RunStore, run_key
 
 RANGE_TEST = "measured_range"
 TIE_MARGIN = 2.0     # deviance units: "not worth more than a bare mention" (Kass & Raftery 1995)
@@ -392,17 +392,17 @@ def evaluate(points: Sequence[dict], simulate: Callable[[dict], dict], store: Ru
     if todo:
         from doe.executors import SerialExecutor
         ex = executor or SerialExecutor()
-        started = utc_now()
         failed = []
-        for j, out in ex.map_unordered(Guarded(simulate), [points[i] for i in todo]):
+        for j, timed in ex.map_unordered(Guarded(Timed(simulate)), [points[i] for i in todo]):
             i = todo[j]
-            if isinstance(out, RunFailure):
-                failed.append((i, out))
+            if isinstance(timed, RunFailure):
+                failed.append((i, timed))
                 continue
+            out, started, finished = timed
             results[i] = dict(out)
             if store is not None:
                 store.commit_run(run_key(stage, _point_inputs(points[i]), points[i]["seed"]), stage,
-                                 _point_inputs(points[i]), points[i]["seed"], out, started, utc_now())
+                                 _point_inputs(points[i]), points[i]["seed"], out, started, finished)
             if progress:
                 progress(f"battery run {todo.index(i) + 1}/{len(todo)} done ({points[i]['effect'] or 'baseline'})")
         if failed:

@@ -74,13 +74,23 @@ class Guarded:
             return RunFailure(err, traceback.format_exc())
 
 
-def _evaluate(task: tuple) -> tuple[dict, str, str]:
+@dataclass(frozen=True)
+class Timed:
+    """`function`, returning (its result, started, finished): UTC times read where it runs, so
+    that each stored run carries its own, whichever worker ran it. Picklable where `function` is."""
+    function: Callable
+
+    def __call__(self, item):
+        started = utc_now()
+        return self.function(item), started, utc_now()
+
+
+def _responses(task: tuple) -> dict:
     simulate, row, label = task
-    started = utc_now()
-    return responses_as_dict(simulate(row), label), started, utc_now()
+    return responses_as_dict(simulate(row), label)
 
 
-evaluate_one = Guarded(_evaluate)
+evaluate_one = Guarded(Timed(_responses))
 """Worker entry point: (simulate, one-row table, label) -> (responses, started, finished), or a
 RunFailure."""
 

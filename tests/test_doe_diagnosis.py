@@ -8,6 +8,7 @@ probability about 0.01, so 2 or more false positives in 20 null cases has probab
 by >= 4 measurement sd, the issue's regime.
 """
 import dataclasses
+import time
 
 import numpy as np
 import pandas as pd
@@ -666,3 +667,23 @@ def test_a_failed_battery_run_keeps_the_others_and_says_so(tmp_path, executor):
         out = evaluate(points, again, store, "battery", SerialExecutor())
         assert again.calls == 1 and store.count() == 6
         assert out[0] == truth(TRUE_THETA, seed=1)
+
+
+class SlowBattery:
+    """The synthetic battery, each run taking a few milliseconds."""
+
+    def __call__(self, p):
+        time.sleep(0.005)
+        return truth(p["theta"], p["effect"] or None, p["strength"], p["seed"])
+
+
+def test_each_stored_battery_run_carries_its_own_start_and_finish(tmp_path):
+    # (they were stamped with the batch's start, so every run of a batch seemed to start at once)
+    points = [point(TRUE_THETA, s) for s in range(1, 5)]
+    with RunStore(tmp_path / "store.sqlite") as store:
+        evaluate(points, SlowBattery(), store, "battery", SerialExecutor())
+        runs = store.runs("battery").sort_values("started_at")
+    started, finished = list(runs["started_at"]), list(runs["finished_at"])
+    assert len(set(started)) == 4
+    assert all(s < f for s, f in zip(started, finished))
+    assert all(f <= s for f, s in zip(finished[:-1], started[1:]))  # one after another, serially
