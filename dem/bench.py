@@ -35,6 +35,12 @@ def _box_walls(length: float):
             Plane([length, 0, 0], [-1, 0, 0]), Plane([0, length, 0], [0, -1, 0])]
 
 
+def _contacts_per_particle(sim: Simulation) -> float:
+    """Particle-particle contacts a particle, each touching pair counted at both its spheres."""
+    touching = np.count_nonzero(sim.nlist.touching[: sim.nlist.partner.shape[0]])
+    return 2.0 * float(touching) / sim.state.n
+
+
 def _time_settled(sim: Simulation, settle_steps: int, steps: int, threads: int, setup_start: float) -> BenchResult:
     """Settle (compiling or loading numba's cache on the way), then time `steps` steps."""
     sim.run(settle_steps)
@@ -43,10 +49,9 @@ def _time_settled(sim: Simulation, settle_steps: int, steps: int, threads: int, 
     start = time.perf_counter()
     sim.run(steps)
     wall = time.perf_counter() - start
-    touching = float(np.count_nonzero(sim.nlist.touching[: sim.nlist.partner.shape[0]]))
     n = sim.state.n
     return BenchResult(n=n, steps=steps, threads=threads, wall_time_s=wall, particle_steps_per_s=n * steps / wall,
-                       contacts_per_particle=2.0 * touching / n, neighbour_builds=sim.nlist.builds - builds,
+                       contacts_per_particle=_contacts_per_particle(sim), neighbour_builds=sim.nlist.builds - builds,
                        compile_and_settle_s=settled - setup_start, rolling_model=sim.model.rolling)
 
 
@@ -126,9 +131,8 @@ def bench_flat(materials: MaterialSet, sizes, threads: int | None, radius_m: flo
     ratio = cost / cost[:, :1]
     per_size = []
     for k, (n, sim) in enumerate(zip(sizes, sims)):
-        touching = float(np.count_nonzero(sim.nlist.touching[: sim.nlist.partner.shape[0]]))
         q1, med, q3 = np.percentile(ratio[:, k], [25, 50, 75])
-        per_size.append({"n": n, "steps_per_chunk": steps[k], "contacts_per_particle": 2.0 * touching / n,
+        per_size.append({"n": n, "steps_per_chunk": steps[k], "contacts_per_particle": _contacts_per_particle(sim),
                          "particle_steps_per_s_median": float(np.median(1.0 / cost[:, k])),
                          "particle_steps_per_s_best": float(np.max(1.0 / cost[:, k])),
                          "cost_ratio_median": float(med), "cost_ratio_quartiles": [float(q1), float(q3)],
