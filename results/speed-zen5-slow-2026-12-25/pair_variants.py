@@ -17,9 +17,10 @@ from dem.kernels.laws import ROLL_EPSD, contact_law
 from dem.materials import DEFAULT_MATERIAL_CARD, load_material_card
 from dem.simulation import Simulation, set_threads
 
-@njit(cache=False, parallel=True, nogil=True)
-def pair_packed(pk, moment, material, locked, nb_start, nb_j, hist, table, rolling, dt,
-                own_f, own_t, own_c, out_f, out_tj, out_c, touching):
+# The two packed-row kernels differ only in where a pair's results go: one source, two instances.
+PACKED_PAIR_PASS = """
+def {name}(pk, moment, material, locked, nb_start, nb_j, hist, table, rolling, dt,
+                own_f, own_t, own_c, {slot_args}, touching):
     n = pk.shape[0]
     for i in prange(n):
         sfx = sfy = sfz = stx = sty = stz = sc = 0.0
@@ -73,75 +74,29 @@ def pair_packed(pk, moment, material, locked, nb_start, nb_j, hist, table, rolli
             sfx += fx; sfy += fy; sfz += fz
             stx += tix; sty += tiy; stz += tiz
             sc += ci
+{store}
+        own_f[i, 0] = sfx; own_f[i, 1] = sfy; own_f[i, 2] = sfz
+        own_t[i, 0] = stx; own_t[i, 1] = sty; own_t[i, 2] = stz
+        own_c[i] = sc
+"""
+STORE_THREE = """\
             out_f[k, 0] = fx; out_f[k, 1] = fy; out_f[k, 2] = fz
             out_tj[k, 0] = tjx; out_tj[k, 1] = tjy; out_tj[k, 2] = tjz
-            out_c[k] = cj
-        own_f[i, 0] = sfx; own_f[i, 1] = sfy; own_f[i, 2] = sfz
-        own_t[i, 0] = stx; own_t[i, 1] = sty; own_t[i, 2] = stz
-        own_c[i] = sc
-
-@njit(cache=False, parallel=True, nogil=True)
-def pair_slots(pk, moment, material, locked, nb_start, nb_j, hist, table, rolling, dt,
-                own_f, own_t, own_c, out, touching):
-    n = pk.shape[0]
-    for i in prange(n):
-        sfx = sfy = sfz = stx = sty = stz = sc = 0.0
-        fixed_i = locked[i] == 2
-        ri = pk[i, 9]
-        for k in range(nb_start[i], nb_start[i + 1]):
-            j = nb_j[k]
-            rx = pk[i, 0] - pk[j, 0]
-            ry = pk[i, 1] - pk[j, 1]
-            rz = pk[i, 2] - pk[j, 2]
-            d2 = rx * rx + ry * ry + rz * rz
-            rj = pk[j, 9]
-            rsum = ri + rj
-            if d2 >= rsum * rsum or d2 == 0.0 or (fixed_i and locked[j] == 2):
-                if touching[k]:
-                    touching[k] = 0
-                    for c in range(hist.shape[1]):
-                        hist[k, c] = 0.0
-                continue
-            touching[k] = 1
-            d = math.sqrt(d2)
-            inv_d = 1.0 / d
-            nx, ny, nz = rx * inv_d, ry * inv_d, rz * inv_d
-            delta = rsum - d
-            a_i = ri - 0.5 * delta
-            a_j = rj - 0.5 * delta
-            r_star = ri * rj / rsum
-            mi, mj = pk[i, 10], pk[j, 10]
-            ir_i = ir_j = 0.0
-            if rolling == ROLL_EPSD:
-                ir_i = moment[i] + mi * a_i * a_i
-                ir_j = moment[j] + mj * a_j * a_j
-            if locked[j] == 2:
-                m_star = mi
-                ir_j = -1.0
-            elif fixed_i:
-                m_star = mj
-                ir_i = -1.0
-            else:
-                m_star = mi * mj / (mi + mj)
-            sx = a_i * pk[i, 6] + a_j * pk[j, 6]
-            sy = a_i * pk[i, 7] + a_j * pk[j, 7]
-            sz = a_i * pk[i, 8] + a_j * pk[j, 8]
-            vx = pk[i, 3] - pk[j, 3] - (sy * nz - sz * ny)
-            vy = pk[i, 4] - pk[j, 4] - (sz * nx - sx * nz)
-            vz = pk[i, 5] - pk[j, 5] - (sx * ny - sy * nx)
-            fx, fy, fz, tix, tiy, tiz, tjx, tjy, tjz, ci, cj = contact_law(
-                nx, ny, nz, delta, a_i, a_j, r_star, m_star, vx, vy, vz,
-                pk[i, 6], pk[i, 7], pk[i, 8], pk[j, 6], pk[j, 7], pk[j, 8],
-                ir_i, ir_j, hist, k, table, material[i], material[j], rolling, dt)
-            sfx += fx; sfy += fy; sfz += fz
-            stx += tix; sty += tiy; stz += tiz
-            sc += ci
+            out_c[k] = cj"""
+STORE_ROW = """\
             out[k, 0] = fx; out[k, 1] = fy; out[k, 2] = fz
             out[k, 3] = tjx; out[k, 4] = tjy; out[k, 5] = tjz
-            out[k, 6] = cj
-        own_f[i, 0] = sfx; own_f[i, 1] = sfy; own_f[i, 2] = sfz
-        own_t[i, 0] = stx; own_t[i, 1] = sty; own_t[i, 2] = stz
-        own_c[i] = sc
+            out[k, 6] = cj"""
+
+
+def packed_kernel(name, slot_args, store):
+    namespace = dict(math=math, prange=prange, ROLL_EPSD=ROLL_EPSD, contact_law=contact_law)
+    exec(PACKED_PAIR_PASS.format(name=name, slot_args=slot_args, store=store), namespace)
+    return njit(cache=False, parallel=True, nogil=True)(namespace[name])
+
+
+pair_packed = packed_kernel("pair_packed", "out_f, out_tj, out_c", STORE_THREE)  # packed rows, three slot arrays
+pair_slots = packed_kernel("pair_slots", "out", STORE_ROW)  # packed rows, one (slots, 7) slot row
 
 pair_fast = njit(parallel=True, nogil=True, fastmath=True)(pair_forces.py_func)
 set_threads(1)
@@ -178,7 +133,8 @@ def make_case(n):
     print(n, "bit-identical to the engine after one pass:", {k: same(k) for k in names[1:]},
           "slot rows:", np.array_equal(out7[m, :3], slots3["engine"][0][m])
           and np.array_equal(out7[m, 3:6], slots3["engine"][1][m]) and np.array_equal(out7[m, 6], slots3["engine"][2][m]),
-          flush=True)
+          "largest relative difference of fastmath's results:",
+          max(float(np.max(np.abs(a - b)) / np.max(np.abs(a))) for a, b in zip(o["engine"], o["fastmath"])), flush=True)
     return fns
 
 
