@@ -239,14 +239,13 @@ class Simulation:
     # ---- neighbour list ------------------------------------------------------------------
     def _rebuild(self):
         s = self.state
-        nw = max(len(self.walls), 1)
         cell = 2.0 * float(s.radius.max()) + self.skin
         lo, dims, h = cell_grid(s.x, cell, max(64, 4 * s.n))
         order, cell_start = sort_by_cell(s.x, lo, dims, h)
         old = self.nlist
         s.permute(order)
-        width = self._hist_width  # (a loaded or restored array may have another width)
-        self.wall_hist = _with_width(self.wall_hist.reshape(s.n, nw, -1)[order].reshape(s.n * nw, -1), width)
+        self._permute_wall_history(order)
+        width = self._hist_width  # (the old list's history may have another width)
         start, partner = build_half_list(s.x, s.radius, s.ids, s.body, lo, dims, h, cell_start, self.skin)
         self._body_start, self._body_rows = body_rows_csr(s.body, self.bodies.n)
         self._rebuild_mesh_candidates(old)
@@ -311,10 +310,15 @@ class Simulation:
         n = self.state.n
         if order.shape != (n,) or not np.array_equal(np.sort(order), np.arange(n)):
             raise ValueError(f"order must be a permutation of 0..{n - 1}")
-        nw = max(len(self.walls), 1)
-        self.wall_hist = np.ascontiguousarray(self.wall_hist.reshape(n, nw, -1)[order].reshape(n * nw, -1))
+        self._permute_wall_history(order)
         self.state.permute(order)
         self._rebuild()
+
+    def _permute_wall_history(self, order: np.ndarray) -> None:
+        """Each particle's block of wall history moves with its row; the result has the model's
+        width (a loaded or restored array may have another)."""
+        n, nw = self.state.n, max(len(self.walls), 1)
+        self.wall_hist = _with_width(self.wall_hist.reshape(n, nw, -1)[order].reshape(n * nw, -1), self._hist_width)
 
     # ---- stepping ------------------------------------------------------------------------
     def add_observer(self, callback: Callable[[int, State], None], every: int = 1) -> None:
